@@ -1,0 +1,186 @@
+"""The `a2f` command line: one entry point, every package imported lazily by the command that needs it."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .errors import UserError
+
+TEMPLATES = Path(__file__).parent / "templates"
+
+
+def _workspace(args: argparse.Namespace) -> Path:
+    root = Path(args.C).resolve()
+    if not root.is_dir():
+        raise UserError(f"-C {args.C}: no such folder", code=2)
+    return root
+
+
+def _run_opts(args: argparse.Namespace):
+    from .runner import Options
+
+    return Options(targets=list(getattr(args, "targets", []) or []), force=getattr(args, "force", False),
+                   single=getattr(args, "single", False), downstream=getattr(args, "downstream", False),
+                   dry_run=getattr(args, "dry_run", False), keep_going=getattr(args, "keep_going", False),
+                   jobs=getattr(args, "jobs", 1) or 1, overrides=list(getattr(args, "set", []) or []))
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    """Write a new workspace with the default pipelines.yaml and params.yaml."""
+    target = Path(args.dir)
+    if target.exists() and not target.is_dir():
+        raise UserError(f"{target}: exists and is not a folder", code=2)
+    name = "pipelines-nosim.yaml" if args.no_simulator else "pipelines.yaml"
+    dest = target / "pipelines.yaml"
+    if dest.exists() and not args.force:
+        raise UserError(f"{dest}: already exists (use --force to overwrite)", code=2)
+    target.mkdir(parents=True, exist_ok=True)
+    for src, dst in ((name, "pipelines.yaml"), ("params.yaml", "params.yaml"), ("gitignore", ".gitignore")):
+        text = (TEMPLATES / src).read_text(encoding="utf-8")
+        (target / dst).write_text(text, encoding="utf-8")
+    if args.no_simulator:
+        (target / "raw").mkdir(exist_ok=True)
+    print(f"initialised workspace {target} ({'no simulator' if args.no_simulator else 'simulated sessions'}); next: a2f -C {target} run")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run stale stages and items."""
+    from .progress import Console
+    from .runner import run, status
+
+    root = _workspace(args)
+    opts = _run_opts(args)
+    if opts.dry_run:
+        _print_status(status(root, opts), "would run")
+        return 0
+    return run(root, opts, Console())
+
+
+def _print_status(verdicts, verb: str) -> None:
+    if not verdicts:
+        print("Everything is up to date.")
+        return
+    for v in verdicts:
+        tag = " (maybe)" if v.maybe else ""
+        print(f"{v.item.id}{tag}: {'; '.join(v.reasons)}")
+    sure = sum(1 for v in verdicts if not v.maybe)
+    print(f"{sure} item(s) {verb}, {len(verdicts) - sure} more if upstream outputs change")
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    """Say which stages and items are stale, and why."""
+    from .runner import status
+
+    _print_status(status(_workspace(args), _run_opts(args)), "stale")
+    return 0
+
+
+def cmd_dag(args: argparse.Namespace) -> int:
+    """Print the stage graph."""
+    from . import graph as G
+    from . import spec
+
+    pipeline = spec.load(_workspace(args))
+    graph = G.build(pipeline)
+    if args.mermaid:
+        print(G.render_mermaid(graph))
+    elif args.dot:
+        print(G.render_dot(graph))
+    else:
+        print(G.render_text(pipeline, graph))
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    """Print the resolved params (with --set overrides applied)."""
+    import yaml
+
+    from . import spec
+
+    pipeline = spec.load(_workspace(args), list(args.set or []))
+    print(yaml.safe_dump(pipeline.params, sort_keys=False).rstrip())
+    return 0
+
+
+def _plugin(module: str, func: str):
+    """A command implemented by a stage package, imported only when invoked."""
+
+    def handler(args: argparse.Namespace) -> int:
+        import importlib
+
+        return importlib.import_module(module).__dict__[func](args)
+
+    return handler
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.")
+    parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("init", help="write a new workspace")
+    p.add_argument("dir")
+    p.add_argument("--no-simulator", action="store_true", help="no simulated capture stage: bring your own takes")
+    p.add_argument("--force", action="store_true", help="overwrite an existing pipelines.yaml")
+    p.set_defaults(func=cmd_init)
+
+    def run_flags(p: argparse.ArgumentParser) -> None:
+        p.add_argument("targets", nargs="*", metavar="TARGET", help="stage or stage@item (default: all)")
+        p.add_argument("--single", action="store_true", help="only the targets, not what they need")
+        p.add_argument("--downstream", action="store_true", help="the targets and everything after them")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param (recorded in the lock)")
+
+    p = sub.add_parser("run", help="run stale stages")
+    run_flags(p)
+    p.add_argument("-f", "--force", action="store_true", help="rerun even if up to date")
+    p.add_argument("-n", "--dry-run", action="store_true", help="say what would run")
+    p.add_argument("-k", "--keep-going", action="store_true", help="after a failure, go on with what does not need it")
+    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="run up to N items at once")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("status", help="what is stale and why")
+    run_flags(p)
+    p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("dag", help="print the stage graph")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--mermaid", action="store_true")
+    g.add_argument("--dot", action="store_true")
+    p.set_defaults(func=cmd_dag)
+
+    p = sub.add_parser("params", help="print resolved params")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.set_defaults(func=cmd_params)
+
+    for register in _REGISTRARS:
+        register(sub)
+    return parser
+
+
+_REGISTRARS: list = []
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `a2f` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"a2f: error: {exc}", file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        print("a2f: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Version of a stage's code: a hash over its module and the same-package modules it imports."""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import sys
+from pathlib import Path
+
+_cache: dict[tuple[str, int, int], tuple[str, list[str]]] = {}
+
+
+def _search_path(root: Path) -> list[Path]:
+    paths = [root]
+    for entry in sys.path:
+        p = Path(entry or ".")
+        if p not in paths:
+            paths.append(p)
+    return paths
+
+
+def find_module(module: str, root: Path) -> Path | None:
+    """The source file of `module` in the workspace or on sys.path, found without importing it."""
+    rel = Path(*module.split("."))
+    for base in _search_path(root):
+        for candidate in (base / rel.with_suffix(".py"), base / rel / "__init__.py"):
+            if candidate.is_file():
+                return candidate
+    return None
+
+
+def _imports(path: Path, module: str) -> tuple[str, list[str]]:
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key in _cache:
+        return _cache[key]
+    source = path.read_bytes()
+    digest = hashlib.sha256(source).hexdigest()
+    names: list[str] = []
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        tree = ast.Module(body=[], type_ignores=[])
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.extend(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1] if node.level > 1 else base
+                prefix = ".".join(base)
+                target = f"{prefix}.{node.module}" if node.module else prefix
+            else:
+                target = node.module or ""
+            names.append(target)
+            names.extend(f"{target}.{alias.name}" for alias in node.names)
+    _cache[key] = (digest, names)
+    return digest, names
+
+
+def code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
+    """Hash of the module behind `call` plus every module of its top-level package it imports."""
+    module = call.split(":")[0]
+    top = module.split(".")[0]
+    seen: dict[str, tuple[Path, str]] = {}
+    todo = [module]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        path = find_module(name, root)
+        if path is None:
+            continue
+        digest, imported = _imports(path, name)
+        seen[name] = (path, digest)
+        todo.extend(n for n in imported if n.split(".")[0] == top and n not in seen)
+    combined = hashlib.sha256()
+    files: dict[str, str] = {}
+    for name in sorted(seen):
+        path, digest = seen[name]
+        combined.update(f"{name}:{digest}\n".encode())
+        try:
+            label = str(path.relative_to(root))
+        except ValueError:
+            label = name
+        files[label] = digest[:16]
+    return combined.hexdigest()[:16], files

@@ -1,0 +1,32 @@
+"""Errors the runner reports to users as one line (never a traceback)."""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """A problem with the user's input; the CLI prints it as one line and exits with `code`."""
+
+    code = 1
+
+    def __init__(self, message: str, code: int | None = None) -> None:
+        super().__init__(message)
+        if code is not None:
+            self.code = code
+
+
+class SpecError(UserError):
+    """An invalid pipelines.yaml or params.yaml: exit 2, nothing runs."""
+
+    code = 2
+
+
+class LockedError(UserError):
+    """Another runner holds the workspace."""
+
+    code = 3
+
+
+class StageFailed(UserError):
+    """One or more stages failed while running."""
+
+    code = 1

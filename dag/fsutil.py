@@ -1,0 +1,118 @@
+"""File-system moves that keep outputs whole: atomic writes, temp outs, swap-in, set-aside and recovery."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+TMP = ".a2f-tmp"
+OLD = ".a2f-old"
+BAK = ".a2f-bak"
+
+
+def atomic_write_bytes(path: Path, data: bytes, fsync: bool = True) -> None:
+    """Write `data` to `path` via a temp file and rename, so readers see old or new, never half."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        if fsync:
+            fh.flush()
+            os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    if fsync:
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+
+
+def sibling(root: Path, rel: str, suffix: str) -> Path:
+    """A hidden path next to out `rel` (e.g. `aligned/.F1.a2f-tmp`)."""
+    full = root / rel.rstrip("/")
+    return full.with_name(f".{full.name}{suffix}")
+
+
+def remove(path: Path) -> None:
+    """Remove a file, link or folder if it exists."""
+    if path.is_symlink() or path.is_file():
+        path.unlink()
+    elif path.is_dir():
+        shutil.rmtree(path)
+
+
+def prepare_tmp_out(root: Path, rel: str) -> Path:
+    """A fresh temporary path for out `rel`: an empty folder for 'dir/' outs, a free file path else."""
+    tmp = sibling(root, rel, TMP)
+    remove(tmp)
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    if rel.endswith("/"):
+        tmp.mkdir()
+    return tmp
+
+
+def commit_out(root: Path, rel: str) -> bool:
+    """Swap a finished temp out into place; False when the stage did not produce it."""
+    tmp = sibling(root, rel, TMP)
+    if not (tmp.exists() or tmp.is_symlink()):
+        return False
+    final = root / rel.rstrip("/")
+    old = sibling(root, rel, OLD)
+    remove(old)
+    if final.exists() or final.is_symlink():
+        os.replace(final, old)
+    os.replace(tmp, final)
+    remove(old)
+    return True
+
+
+def set_aside(root: Path, rel: str) -> None:
+    """Move an existing out away before a cmd stage runs, so it can be restored on failure."""
+    final = root / rel.rstrip("/")
+    bak = sibling(root, rel, BAK)
+    remove(bak)
+    if final.exists() or final.is_symlink():
+        os.replace(final, bak)
+
+
+def restore(root: Path, rel: str) -> None:
+    """Put a set-aside out back, dropping whatever the failed stage left."""
+    final = root / rel.rstrip("/")
+    bak = sibling(root, rel, BAK)
+    if bak.exists() or bak.is_symlink():
+        remove(final)
+        os.replace(bak, final)
+
+
+def discard_aside(root: Path, rel: str) -> None:
+    """Drop the set-aside copy after a cmd stage succeeded."""
+    remove(sibling(root, rel, BAK))
+
+
+def recover(root: Path, rel: str) -> str | None:
+    """Undo what an interrupted run left around out `rel`; says what it did, or None."""
+    final = root / rel.rstrip("/")
+    did = None
+    tmp, old, bak = (sibling(root, rel, s) for s in (TMP, OLD, BAK))
+    if tmp.exists() or tmp.is_symlink():
+        remove(tmp)
+        did = "removed unfinished output"
+    if old.exists() or old.is_symlink():
+        if final.exists():
+            remove(old)
+        else:
+            os.replace(old, final)
+            did = "restored previous output"
+    if bak.exists() or bak.is_symlink():
+        remove(final)
+        os.replace(bak, final)
+        did = "restored previous output"
+    return did
+
+
+def inside(root: Path, rel: str) -> bool:
+    """Whether `rel` resolves (through links) to a place inside the workspace."""
+    real_root = os.path.realpath(root)
+    target = os.path.realpath(root / rel.rstrip("/"))
+    return target == real_root or target.startswith(real_root + os.sep)

@@ -1,0 +1,168 @@
+"""The stage graph: edges from deps that overlap other stages' outs, order, cycles, target selection."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SpecError
+from .spec import PIPELINE_FILE, Pipeline, StageDef
+
+
+def _segments(path: str) -> list[str]:
+    return [s for s in path.rstrip("/").split("/") if s]
+
+
+def overlap(a: str, b: str) -> bool:
+    """Whether two declared paths (patterns allowed) are equal or one lies inside the other."""
+    for x, y in zip(_segments(a), _segments(b)):
+        if "${" in x or "${" in y:
+            return True  # an item may span several segments: assume the rest matches
+        if any(c in x + y for c in "*?["):
+            continue
+        if x != y:
+            return False
+    return True
+
+
+@dataclass
+class Graph:
+    """Stages in dependency order with their upstream and downstream neighbours."""
+
+    order: list[str]
+    upstream: dict[str, set[str]]
+    downstream: dict[str, set[str]]
+
+    def closure(self, names: set[str], direction: str) -> set[str]:
+        """`names` plus every stage reachable upstream or downstream."""
+        edges = self.upstream if direction == "up" else self.downstream
+        seen = set(names)
+        todo = list(names)
+        while todo:
+            for nxt in edges[todo.pop()]:
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+
+def build(pipeline: Pipeline) -> Graph:
+    """Check outs and deps across stages and order the stages; SpecError on any conflict."""
+    stages = list(pipeline.stages.values())
+    for i, a in enumerate(stages):
+        for b in stages[i + 1:]:
+            for oa in a.outs:
+                for ob in b.outs:
+                    if overlap(oa, ob):
+                        raise SpecError(f"{PIPELINE_FILE}: stage '{b.name}': key 'outs': '{ob}' overlaps '{oa}', an out of stage '{a.name}'")
+    upstream: dict[str, set[str]] = {s.name: set() for s in stages}
+    downstream: dict[str, set[str]] = {s.name: set() for s in stages}
+    for s in stages:
+        for dep in s.deps:
+            producers = [p for p in stages if p is not s and any(overlap(dep, o) for o in p.outs)]
+            if any(overlap(dep, o) for o in s.outs):
+                raise SpecError(f"{PIPELINE_FILE}: stage '{s.name}': key 'deps': '{dep}' overlaps its own outs")
+            if not producers:
+                _check_exists(pipeline.root, s, dep)
+            for p in producers:
+                upstream[s.name].add(p.name)
+                downstream[p.name].add(s.name)
+    if any(s.foreach and s.foreach.kind == "glob" for s in stages):
+        for s in stages:
+            if s.foreach and s.foreach.kind == "glob":
+                for p in stages:
+                    if p is not s and any(overlap(s.foreach.pattern, o) for o in p.outs):
+                        upstream[s.name].add(p.name)
+                        downstream[p.name].add(s.name)
+    return Graph(_toposort([s.name for s in stages], upstream), upstream, downstream)
+
+
+def _check_exists(root: Path, stage: StageDef, dep: str) -> None:
+    if "${" in dep:
+        if stage.foreach is not None and stage.foreach.kind != "glob":
+            from .spec import substitute
+
+            for value in stage.foreach.values:
+                concrete = substitute(dep, value)
+                if not (root / concrete.rstrip("/")).exists():
+                    raise SpecError(f"{PIPELINE_FILE}: stage '{stage.name}': key 'deps': '{concrete}' (item '{value}') does not exist and no stage makes it")
+        return
+    if not (root / dep.rstrip("/")).exists():
+        raise SpecError(f"{PIPELINE_FILE}: stage '{stage.name}': key 'deps': '{dep}' does not exist and no stage makes it")
+
+
+def _toposort(names: list[str], upstream: dict[str, set[str]]) -> list[str]:
+    remaining = {n: set(upstream[n]) for n in names}
+    order: list[str] = []
+    while remaining:
+        ready = [n for n in names if n in remaining and not remaining[n]]
+        if not ready:
+            raise SpecError(f"{PIPELINE_FILE}: cycle between stages: {_cycle(remaining)}")
+        for n in ready:
+            order.append(n)
+            del remaining[n]
+        for deps in remaining.values():
+            deps.difference_update(ready)
+    return order
+
+
+def _cycle(remaining: dict[str, set[str]]) -> str:
+    start = next(iter(remaining))
+    path = [start]
+    node = start
+    while True:
+        node = sorted(remaining[node])[0]
+        if node in path:
+            loop = path[path.index(node):] + [node]
+            return " -> ".join(reversed(loop))
+        path.append(node)
+
+
+def select(graph: Graph, targets: list[str], single: bool, downstream: bool) -> list[str]:
+    """Stages to consider for a run, in order: targets plus upstream (default), only targets, or plus downstream."""
+    if not targets:
+        chosen = set(graph.order)
+    else:
+        names = set(targets)
+        if single:
+            chosen = names
+        elif downstream:
+            chosen = graph.closure(names, "down")
+        else:
+            chosen = graph.closure(names, "up")
+    return [n for n in graph.order if n in chosen]
+
+
+def render_text(pipeline: Pipeline, graph: Graph) -> str:
+    """The graph as indented text, one stage a line with what it needs."""
+    lines = []
+    for name in graph.order:
+        stage = pipeline.stages[name]
+        fan = ""
+        if stage.foreach:
+            fan = {"list": f" [foreach {len(stage.foreach.values)}]", "param": f" [foreach param {stage.foreach.pattern}]",
+                   "glob": f" [foreach glob {stage.foreach.pattern}]"}[stage.foreach.kind]
+        needs = ", ".join(sorted(graph.upstream[name])) or "-"
+        lines.append(f"{name}{fan}  <- {needs}")
+    return "\n".join(lines)
+
+
+def render_mermaid(graph: Graph) -> str:
+    """Mermaid flowchart of the stages."""
+    lines = ["flowchart LR"]
+    for name in graph.order:
+        lines.append(f"    {name}")
+        for down in sorted(graph.downstream[name], key=graph.order.index):
+            lines.append(f"    {name} --> {down}")
+    return "\n".join(lines)
+
+
+def render_dot(graph: Graph) -> str:
+    """Graphviz dot of the stages."""
+    lines = ["digraph pipeline {", "    rankdir=LR;"]
+    for name in graph.order:
+        lines.append(f'    "{name}";')
+        for down in sorted(graph.downstream[name], key=graph.order.index):
+            lines.append(f'    "{name}" -> "{down}";')
+    lines.append("}")
+    return "\n".join(lines)

@@ -1,0 +1,141 @@
+"""Content hashes of files and folders, cached by (path, size, mtime_ns, inode)."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import xxhash
+
+from .fsutil import atomic_write_bytes
+
+CACHE_VERSION = 1
+_CHUNK = 1 << 20
+_RACY_NS = 2_000_000_000  # files touched this recently are re-hashed next time (racy-clean guard)
+
+
+@dataclass(frozen=True)
+class PathHash:
+    """The recorded state of one dep or out."""
+
+    path: str
+    hash: str | None  # None: missing
+    size: int = 0
+    nfiles: int = 0
+
+    def as_dict(self) -> dict[str, object]:
+        """Lock-file form."""
+        d: dict[str, object] = {"path": self.path, "hash": self.hash, "size": self.size}
+        if self.path.endswith("/") or self.nfiles > 1:
+            d["nfiles"] = self.nfiles
+        return d
+
+
+def hash_file_content(path: Path) -> str:
+    """xxh3-128 of a file's bytes."""
+    h = xxhash.xxh3_128()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+class HashCache:
+    """Per-workspace cache of file hashes, persisted as JSON under .a2f/."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.path = root / ".a2f" / "hashcache.json"
+        self._lock = threading.Lock()
+        self._entries: dict[str, list] = {}
+        self._dirty = False
+        self.hashed_bytes = 0
+        try:
+            doc = json.loads(self.path.read_bytes())
+            if doc.get("version") == CACHE_VERSION:
+                self._entries = doc["files"]
+        except (OSError, ValueError, KeyError, AttributeError):
+            self._entries = {}
+
+    def file_hash(self, rel: str, st: os.stat_result) -> str:
+        """Hash of the file at workspace-relative `rel`, from cache when its stat is unchanged."""
+        sig = [st.st_size, st.st_mtime_ns, st.st_ino]
+        with self._lock:
+            entry = self._entries.get(rel)
+        if entry is not None and entry[:3] == sig:
+            return entry[3]
+        digest = hash_file_content(self.root / rel)
+        now = time.time_ns()
+        with self._lock:
+            self.hashed_bytes += st.st_size
+            if now - st.st_mtime_ns > _RACY_NS:
+                self._entries[rel] = sig + [digest]
+                self._dirty = True
+            elif rel in self._entries:
+                del self._entries[rel]
+                self._dirty = True
+        return digest
+
+    def hash_path(self, rel: str) -> PathHash:
+        """Hash of a dep or out: a file's content hash, or a folder's hash over its sorted listing."""
+        full = self.root / rel.rstrip("/")
+        try:
+            st = full.stat()
+        except (FileNotFoundError, NotADirectoryError):
+            return PathHash(rel, None)
+        if not os.path.isdir(full):
+            return PathHash(rel, self.file_hash(rel.rstrip("/"), st), st.st_size, 1)
+        listing = xxhash.xxh3_128()
+        size = 0
+        count = 0
+        base = rel.rstrip("/")
+        for sub, fst in _walk(full, base):
+            digest = self.file_hash(sub, fst)
+            listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
+            size += fst.st_size
+            count += 1
+        return PathHash(rel, listing.hexdigest(), size, count)
+
+    def save(self) -> None:
+        """Persist the cache if anything changed (atomically)."""
+        with self._lock:
+            if not self._dirty:
+                return
+            blob = json.dumps({"version": CACHE_VERSION, "files": self._entries}, separators=(",", ":")).encode()
+            self._dirty = False
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(self.path, blob, fsync=False)
+
+    def forget(self, prefix: str) -> None:
+        """Drop cached entries under a removed path."""
+        prefix = prefix.rstrip("/")
+        with self._lock:
+            for key in [k for k in self._entries if k == prefix or k.startswith(prefix + "/")]:
+                del self._entries[key]
+                self._dirty = True
+
+
+def _walk(full: Path, rel: str):
+    """Yield (relative path, stat) of every file under a folder, sorted, skipping runner temp entries."""
+    stack = [(str(full), rel)]
+    found: list[tuple[str, os.stat_result]] = []
+    while stack:
+        path, relp = stack.pop()
+        with os.scandir(path) as it:
+            for entry in it:
+                if entry.name.endswith((".a2f-tmp", ".a2f-old", ".a2f-bak")):
+                    continue
+                sub = f"{relp}/{entry.name}"
+                if entry.is_dir():
+                    stack.append((entry.path, sub))
+                else:
+                    try:
+                        found.append((sub, entry.stat()))
+                    except FileNotFoundError:
+                        continue
+    found.sort(key=lambda pair: pair[0])
+    return found

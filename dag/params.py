@@ -1,0 +1,108 @@
+"""Parameters: params.yaml (and a `params:` block in pipelines.yaml), dotted keys, --set overrides."""
+
+from __future__ import annotations
+
+import copy
+import difflib
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import SpecError
+
+_MISSING = object()
+
+
+def load_yaml(path: Path) -> Any:
+    """Parse one YAML file safely, turning syntax errors into a one-line SpecError."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path.name}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise SpecError(f"{path.name}:{where}: invalid YAML: {problem}") from None
+
+
+def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
+    """All dotted keys of a nested mapping, sections included."""
+    out: dict[str, Any] = {}
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            dotted = f"{prefix}.{key}" if prefix else str(key)
+            out[dotted] = value
+            out.update(flatten(value, dotted))
+    return out
+
+
+def get(tree: dict[str, Any], dotted: str, default: Any = _MISSING) -> Any:
+    """Value at a dotted key; raises KeyError when absent and no default is given."""
+    node: Any = tree
+    for part in dotted.split("."):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            if default is _MISSING:
+                raise KeyError(dotted)
+            return default
+    return node
+
+
+def has(tree: dict[str, Any], dotted: str) -> bool:
+    """Whether a dotted key exists."""
+    absent = object()
+    return get(tree, dotted, absent) is not absent
+
+
+def closest(key: str, tree: dict[str, Any]) -> str:
+    """A ' (did you mean X?)' hint for an unknown key, or ''."""
+    match = difflib.get_close_matches(key, list(flatten(tree)), n=1, cutoff=0.6)
+    return f" (did you mean '{match[0]}'?)" if match else ""
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split a `key=value` override; the value is read as a YAML scalar or list."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SpecError(f"--set {text!r}: expected key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return key, value
+
+
+def apply_overrides(tree: dict[str, Any], overrides: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A copy of `tree` with `--set` overrides applied, and the overrides as a dict."""
+    result = copy.deepcopy(tree)
+    applied: dict[str, Any] = {}
+    for text in overrides:
+        key, value = parse_override(text)
+        if not has(result, key):
+            raise SpecError(f"--set {key}: no such param in params.yaml{closest(key, result)}")
+        node = result
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node[part]
+        node[parts[-1]] = value
+        applied[key] = value
+    return result, applied
+
+
+def select(tree: dict[str, Any], keys: list[str]) -> dict[str, Any]:
+    """The nested sub-tree holding only `keys` (dotted), for passing to a stage."""
+    out: dict[str, Any] = {}
+    for dotted in keys:
+        value = copy.deepcopy(get(tree, dotted))
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out

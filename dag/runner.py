@@ -1,0 +1,429 @@
+"""Deciding what is stale and running it: status, run with -j, item-level tracking, atomic commits."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import fsutil
+from . import graph as G
+from . import params as P
+from . import spec
+from .codever import code_hash
+from .errors import SpecError, StageFailed, UserError
+from .hashing import HashCache, PathHash
+from .lockfile import Lockfile
+from .progress import Console
+from .spec import Item, Pipeline
+
+
+@dataclass
+class Options:
+    """What `a2f run` was asked to do."""
+
+    targets: list[str] = field(default_factory=list)
+    force: bool = False
+    single: bool = False
+    downstream: bool = False
+    dry_run: bool = False
+    keep_going: bool = False
+    jobs: int = 1
+    overrides: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Parts:
+    """An item's inputs as they are now: dep hashes, param values, code version."""
+
+    deps: list[PathHash]
+    params: dict[str, Any]
+    code: str | None
+    code_files: dict[str, str]
+
+
+@dataclass
+class Verdict:
+    """Whether an item must run, and why."""
+
+    item: Item
+    reasons: list[str]
+    parts: Parts | None
+    maybe: bool = False  # stale only if an upstream stage changes its outputs
+
+
+def resolve_targets(pipeline: Pipeline, targets: list[str]) -> tuple[list[str], dict[str, set[str]]]:
+    """Split `stage` and `stage@item` targets; SpecError for unknown stages."""
+    names: list[str] = []
+    items: dict[str, set[str]] = {}
+    for target in targets:
+        name, sep, key = target.partition("@")
+        if name not in pipeline.stages:
+            hint = P.closest(name, {s: None for s in pipeline.stages})
+            raise SpecError(f"unknown stage '{name}'{hint} (stages: {', '.join(pipeline.stages)})")
+        if name not in names:
+            names.append(name)
+        if sep:
+            if pipeline.stages[name].foreach is None:
+                raise SpecError(f"stage '{name}' has no foreach, so '{target}' names no item")
+            items.setdefault(name, set()).add(key.rstrip("/"))
+    return names, items
+
+
+def current_parts(pipeline: Pipeline, item: Item, cache: HashCache) -> Parts:
+    """Hash deps, read params and the code version of one item."""
+    values = {}
+    for key in item.params:
+        if not P.has(pipeline.params, key):
+            raise UserError(f"{item.id}: unknown param '{key}'{P.closest(key, pipeline.params)}", code=2)
+        values[key] = P.get(pipeline.params, key)
+    code, files = code_hash(item.call, pipeline.root) if item.call else (None, {})
+    return Parts([cache.hash_path(d) for d in item.deps], values, code, files)
+
+
+def stale_reasons(item: Item, entry: dict[str, Any] | None, parts: Parts, cache: HashCache) -> list[str]:
+    """Why an item must rerun (empty: up to date)."""
+    if entry is None:
+        return ["never run"]
+    reasons = []
+    if entry.get("definition") != item.definition_hash():
+        reasons.append("stage definition changed")
+    if item.call and (entry.get("code") or {}).get("hash") != parts.code:
+        old = (entry.get("code") or {}).get("files") or {}
+        changed = sorted(f for f in set(old) | set(parts.code_files) if old.get(f) != parts.code_files.get(f))
+        reasons.append("code changed: " + (", ".join(changed) if changed else item.call))
+    old_params = entry.get("params") or {}
+    for key, value in parts.params.items():
+        if key not in old_params:
+            reasons.append(f"param {key} added ({value!r})")
+        elif old_params[key] != value:
+            reasons.append(f"param {key} changed ({_short(old_params[key])} -> {_short(value)})")
+    old_deps = {d.get("path"): d.get("hash") for d in entry.get("deps") or []}
+    for dep in parts.deps:
+        if dep.hash is None:
+            reasons.append(f"dep {dep.path} missing")
+        elif old_deps.get(dep.path) != dep.hash:
+            reasons.append(f"dep {dep.path} changed")
+    recorded = {o.get("path"): o.get("hash") for o in entry.get("outs") or []}
+    for out in item.outs:
+        now = cache.hash_path(out)
+        if now.hash is None:
+            reasons.append(f"out {out} missing")
+        elif recorded.get(out) != now.hash:
+            reasons.append(f"out {out} modified")
+    return reasons
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def removed_items(pipeline: Pipeline, lock: Lockfile, name: str, items: list[Item]) -> list[str]:
+    """Keys of foreach items that are in the lock but no longer in the pipeline."""
+    if pipeline.stages[name].foreach is None:
+        return []
+    current = {i.key for i in items}
+    return sorted(k for k in lock.stages.get(name, {}) if k and k not in current)
+
+
+def status(root: Path, opts: Options) -> list[Verdict]:
+    """Stale items of the selected stages, with reasons, without running anything."""
+    pipeline = spec.load(root, opts.overrides)
+    graph = G.build(pipeline)
+    names, item_filter = resolve_targets(pipeline, opts.targets)
+    order = G.select(graph, names, opts.single, opts.downstream)
+    lock = Lockfile(root)
+    cache = HashCache(root)
+    verdicts: list[Verdict] = []
+    changing: set[str] = set()
+    for name in order:
+        items = spec.expand(pipeline, pipeline.stages[name])
+        for key in removed_items(pipeline, lock, name, items):
+            verdicts.append(Verdict(Item(name, key, None, None, (), (), ()), ["item removed: its outputs will be deleted"], None))
+            changing.add(name)
+        ups = sorted(graph.upstream[name] & changing)
+        for item in items:
+            if name in item_filter and item.key not in item_filter[name]:
+                continue
+            parts = current_parts(pipeline, item, cache)
+            reasons = stale_reasons(item, lock.get(name, item.key), parts, cache)
+            if opts.force:
+                reasons = reasons or ["forced"]
+            if reasons:
+                verdicts.append(Verdict(item, reasons, parts))
+                changing.add(name)
+            elif ups:
+                verdicts.append(Verdict(item, [f"upstream {', '.join(ups)} will rerun"], parts, maybe=True))
+                changing.add(name)
+    cache.save()
+    return verdicts
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def _on_signal(signum, frame):  # noqa: ARG001
+    raise _Interrupted(signal.Signals(signum).name)
+
+
+class Run:
+    """One `a2f run`: schedules stale items of the selected stages on an executor."""
+
+    def __init__(self, root: Path, opts: Options, console: Console) -> None:
+        self.root = root
+        self.opts = opts
+        self.console = console
+        self.pipeline = spec.load(root, opts.overrides)
+        self.graph = G.build(self.pipeline)
+        names, self.item_filter = resolve_targets(self.pipeline, opts.targets)
+        self.order = G.select(self.graph, names, opts.single, opts.downstream)
+        self.lock = Lockfile(root)
+        self.cache = HashCache(root)
+        self.state = {name: "waiting" for name in self.order}
+        self.queue: list[Verdict] = []
+        self.inflight: dict[Future, tuple[Verdict, float]] = {}
+        self.remaining: dict[str, int] = {}
+        self.stage_failed: set[str] = set()
+        self.failures: list[str] = []
+        self.stopping = False
+        self.executor = None
+
+    def _executor(self):
+        if self.executor is None:
+            from .executor import LocalExecutor
+
+            self.executor = LocalExecutor(max(1, self.opts.jobs), self._progress)
+        return self.executor
+
+    def _progress(self, item_id: str, event: dict[str, Any]) -> None:
+        self.console.item_progress(item_id.split("@")[0], item_id, event)
+
+    def recover(self) -> None:
+        """Undo leftovers (temp outs, set-aside outs) of an interrupted or killed run."""
+        for name in self.pipeline.stages:
+            stage = self.pipeline.stages[name]
+            outs: set[str] = set()
+            for entry in self.lock.stages.get(name, {}).values():
+                outs.update(o.get("path") for o in entry.get("outs") or [] if isinstance(o.get("path"), str))
+            if stage.foreach is None or stage.foreach.kind != "glob":
+                for item in spec.expand(self.pipeline, stage):
+                    outs.update(item.outs)
+            for out in sorted(outs):
+                if fsutil.inside(self.root, out):
+                    did = fsutil.recover(self.root, out)
+                    if did:
+                        self.console.info(f"recovered {out}: {did}")
+
+    def start_stage(self, name: str) -> None:
+        """Expand a stage's items now, drop removed ones, queue the stale ones."""
+        stage = self.pipeline.stages[name]
+        items = spec.expand(self.pipeline, stage)
+        removed = []
+        if name not in self.item_filter:
+            for key in removed_items(self.pipeline, self.lock, name, items):
+                for out in self.lock.get(name, key).get("outs") or []:
+                    path = out.get("path")
+                    if isinstance(path, str) and fsutil.inside(self.root, path):
+                        fsutil.remove(self.root / path.rstrip("/"))
+                        self.cache.forget(path)
+                self.lock.drop(name, key)
+                removed.append(key)
+            if removed:
+                self.lock.save(list(self.pipeline.stages))
+        stale = []
+        for item in items:
+            if name in self.item_filter and item.key not in self.item_filter[name]:
+                continue
+            try:
+                parts = current_parts(self.pipeline, item, self.cache)
+            except UserError as exc:
+                self._fail_item(name, item.id, str(exc))
+                continue
+            reasons = stale_reasons(item, self.lock.get(name, item.key), parts, self.cache)
+            if self.opts.force:
+                reasons = reasons or ["forced"]
+            if reasons:
+                stale.append(Verdict(item, reasons, parts))
+        self.console.stage_begin(name, len(stale), len(items), len(removed))
+        if not stale:
+            self._finish_stage(name)
+            return
+        self.state[name] = "running"
+        self.remaining[name] = len(stale)
+        self.queue.extend(stale)
+
+    def _fail_item(self, name: str, item_id: str, error: str) -> None:
+        self.stage_failed.add(name)
+        self.failures.append(f"{item_id}: {error}")
+        if not self.opts.keep_going:
+            self.stopping = True
+
+    def _finish_stage(self, name: str) -> None:
+        self.state[name] = "failed" if name in self.stage_failed else "done"
+        self.console.stage_end(name)
+        self.cache.save()
+
+    def submit(self, verdict: Verdict) -> None:
+        """Prepare temp or set-aside outs and hand the item to the executor."""
+        item = verdict.item
+        for out in item.outs:
+            if not fsutil.inside(self.root, out):
+                self._item_done(verdict, False, f"out {out} resolves outside the workspace (a link?)")
+                return
+        if item.call:
+            outs = [str(fsutil.prepare_tmp_out(self.root, o)) for o in item.outs]
+            argv = None
+        else:
+            for out in item.outs:
+                fsutil.set_aside(self.root, out)
+                (self.root / out.rstrip("/")).parent.mkdir(parents=True, exist_ok=True)
+            outs = [str(self.root / o.rstrip("/")) for o in item.outs]
+            argv = shlex.split(item.cmd)
+        from .worker import Task
+
+        task = Task(item.id, item.stage, item.key, str(self.root), str(self.root / "logs" / item.log_name),
+                    call=item.call, argv=argv, params=P.select(self.pipeline.params, list(item.params)),
+                    deps=[str(self.root / d.rstrip("/")) for d in item.deps], outs=outs,
+                    declared_outs=list(item.outs), jobs=max(1, self.opts.jobs))
+        self.console.item_begin(item.stage, item.id, "; ".join(verdict.reasons))
+        self.inflight[self._executor().submit(task)] = (verdict, time.monotonic())
+
+    def _item_done(self, verdict: Verdict, ok: bool, error: str, started: float | None = None) -> None:
+        item = verdict.item
+        if ok:
+            error = self._commit(verdict, started or time.monotonic())
+            ok = not error
+        if not ok:
+            self._discard(item)
+            self._fail_item(item.stage, item.id, error)
+        log = os.path.relpath(self.root / "logs" / item.log_name, Path.cwd()) if not ok else ""
+        self.console.item_end(item.stage, item.id, ok, error, log)
+        self.remaining[item.stage] -= 1
+        if self.remaining[item.stage] == 0:
+            self._finish_stage(item.stage)
+
+    def _commit(self, verdict: Verdict, started: float) -> str:
+        item = verdict.item
+        if item.call:
+            missing = [o for o in item.outs if not fsutil.sibling(self.root, o, fsutil.TMP).exists()]
+            if missing:
+                return f"stage did not write out {missing[0]}"
+            for out in item.outs:
+                fsutil.commit_out(self.root, out)
+        else:
+            missing = [o for o in item.outs if not (self.root / o.rstrip("/")).exists()]
+            if missing:
+                return f"command did not write out {missing[0]}"
+            for out in item.outs:
+                fsutil.discard_aside(self.root, out)
+        parts = verdict.parts
+        entry: dict[str, Any] = {"definition": item.definition_hash()}
+        entry["call" if item.call else "cmd"] = item.call or item.cmd
+        if item.call:
+            entry["code"] = {"hash": parts.code, "files": parts.code_files}
+        if parts.params:
+            entry["params"] = parts.params
+        overridden = {k: v for k, v in self.pipeline.overrides.items() if k in parts.params}
+        if overridden:
+            entry["overrides"] = overridden
+        entry["deps"] = [d.as_dict() for d in parts.deps]
+        entry["outs"] = [self.cache.hash_path(o).as_dict() for o in item.outs]
+        entry["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+        entry["duration_s"] = round(time.monotonic() - started, 3)
+        self.lock.set(item.stage, item.key, entry, self.pipeline.stages[item.stage].foreach is not None)
+        self.lock.save(list(self.pipeline.stages))
+        return ""
+
+    def _discard(self, item: Item) -> None:
+        for out in item.outs:
+            if item.call:
+                fsutil.remove(fsutil.sibling(self.root, out, fsutil.TMP))
+            else:
+                fsutil.restore(self.root, out)
+
+    def loop(self) -> None:
+        """Start stages as their upstream finishes; keep up to `jobs` items in flight."""
+        selected = set(self.order)
+        while True:
+            for name in self.order:
+                if self.state[name] != "waiting" or self.stopping:
+                    continue
+                ups = self.graph.upstream[name] & selected
+                if any(self.state[u] in ("failed", "blocked") for u in ups):
+                    self.state[name] = "blocked"
+                    self.console.info(f"stage {name}: not run (upstream {', '.join(sorted(u for u in ups if self.state[u] != 'done'))} failed)")
+                elif all(self.state[u] == "done" for u in ups):
+                    self.start_stage(name)
+            if self.stopping:
+                self.queue.clear()
+            while self.queue and len(self.inflight) < max(1, self.opts.jobs):
+                self.submit(self.queue.pop(0))
+            if not self.inflight and not self.queue:
+                if self.stopping or all(s != "waiting" for s in self.state.values()):
+                    return
+                continue
+            if not self.inflight:
+                continue
+            done, _ = wait(list(self.inflight), timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in done:
+                verdict, started = self.inflight.pop(fut)
+                outcome = fut.result()
+                self._item_done(verdict, outcome.ok, outcome.error, started)
+
+    def abort(self) -> int:
+        """Kill running items and put their previous outputs back."""
+        n = len(self.inflight)
+        if self.executor is not None:
+            self.executor.shutdown(cancel=True)
+            self.executor = None
+        for verdict, _ in self.inflight.values():
+            self._discard(verdict.item)
+        self.inflight.clear()
+        return n
+
+
+def run(root: Path, opts: Options, console: Console) -> int:
+    """Run stale items of the selected stages; returns the exit code (raises UserError on failure)."""
+    from .mutex import WorkspaceMutex
+
+    started = time.monotonic()
+    job = Run(root, opts, console)
+    if opts.dry_run:
+        return 0
+    mutex = WorkspaceMutex(root)
+    mutex.acquire(" ".join(["a2f", "run", *sys.argv[2:]]) if sys.argv else "a2f run")
+    if mutex.took_over:
+        console.info(f"note: took over the workspace lock of pid {mutex.took_over.get('pid')}, which is no longer running")
+    old_int = signal.signal(signal.SIGINT, _on_signal)
+    old_term = signal.signal(signal.SIGTERM, _on_signal)
+    try:
+        job.recover()
+        job.loop()
+    except (_Interrupted, KeyboardInterrupt) as exc:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        n = job.abort()
+        raise UserError(f"interrupted ({exc or 'SIGINT'}): stopped {n} running item(s); previous outputs and lock kept", code=130) from None
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        if job.executor is not None:
+            job.executor.shutdown()
+        job.cache.save()
+        mutex.release()
+    if any(st.ran or st.failed or st.removed for st in console.stats.values()):
+        console.info(console.table(job.order, time.monotonic() - started))
+    else:
+        console.info("Everything is up to date.")
+    if job.failures:
+        first = job.failures[0]
+        more = f" (+{len(job.failures) - 1} more)" if len(job.failures) > 1 else ""
+        raise StageFailed(f"failed: {first}{more}; logs in {os.path.relpath(root / 'logs', Path.cwd())}/")
+    return 0

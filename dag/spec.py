@@ -1,0 +1,318 @@
+"""pipelines.yaml: parsing, validation and expansion of stages into items (one unit of work each)."""
+
+from __future__ import annotations
+
+import glob as globlib
+import hashlib
+import json
+import posixpath
+import re
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import params as P
+from .errors import SpecError
+
+PIPELINE_FILE = "pipelines.yaml"
+PARAMS_FILE = "params.yaml"
+STAGE_KEYS = {"call", "cmd", "deps", "outs", "params", "foreach", "desc"}
+TOP_KEYS = {"stages", "params"}
+_VAR = re.compile(r"\$\{([^}]*)\}")
+_ITEM_VARS = {"item", "item.name", "item.parent"}
+_CALL = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
+
+
+@dataclass(frozen=True)
+class Foreach:
+    """How a stage fans out: a static list, a glob over the workspace, or a list-valued param."""
+
+    kind: str  # "list" | "glob" | "param"
+    values: tuple[str, ...] = ()
+    pattern: str = ""
+
+
+@dataclass(frozen=True)
+class StageDef:
+    """One stage as declared, with `${item}` still unexpanded."""
+
+    name: str
+    call: str | None
+    cmd: str | None
+    deps: tuple[str, ...]
+    outs: tuple[str, ...]
+    params: tuple[str, ...]
+    foreach: Foreach | None
+    desc: str = ""
+
+
+@dataclass(frozen=True)
+class Item:
+    """One concrete unit of work: a stage, or one foreach value of it."""
+
+    stage: str
+    key: str | None
+    call: str | None
+    cmd: str | None
+    deps: tuple[str, ...]
+    outs: tuple[str, ...]
+    params: tuple[str, ...]
+
+    @property
+    def id(self) -> str:
+        """`stage` or `stage@item`, as shown to users and accepted as a target."""
+        return self.stage if self.key is None else f"{self.stage}@{self.key}"
+
+    @property
+    def log_name(self) -> str:
+        """File name under logs/ for this item."""
+        if self.key is None:
+            return f"{self.stage}.log"
+        return f"{self.stage}-{re.sub(r'[^A-Za-z0-9._-]+', '_', self.key).strip('_')}.log"
+
+    def definition_hash(self) -> str:
+        """Hash of everything the user declared for this item."""
+        blob = json.dumps(
+            {"call": self.call, "cmd": self.cmd, "deps": self.deps, "outs": self.outs, "params": self.params},
+            sort_keys=True,
+        )
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass
+class Pipeline:
+    """A parsed workspace: its stages in file order and its resolved params."""
+
+    root: Path
+    stages: dict[str, StageDef]
+    params: dict[str, Any]
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def _err(stage: str | None, key: str | None, msg: str) -> SpecError:
+    where = PIPELINE_FILE
+    if stage is not None:
+        where += f": stage '{stage}'"
+    if key is not None:
+        where += f": key '{key}'"
+    return SpecError(f"{where}: {msg}")
+
+
+def norm_path(stage: str, key: str, raw: Any) -> str:
+    """Normalise a declared path (keeping a trailing '/'), rejecting ones that leave the workspace."""
+    if not isinstance(raw, str) or not raw.strip():
+        raise _err(stage, key, f"expected a path string, got {raw!r}")
+    text = raw.strip()
+    trailing = text.endswith("/")
+    if text.startswith("/") or re.match(r"^[A-Za-z]:[\\/]", text):
+        raise _err(stage, key, f"path '{text}' is absolute: paths are relative to the workspace")
+    normed = posixpath.normpath(text)
+    if normed == ".." or normed.startswith("../"):
+        raise _err(stage, key, f"path '{text}' is outside the workspace")
+    if normed == ".":
+        raise _err(stage, key, f"path '{text}' is the whole workspace")
+    return normed + ("/" if trailing else "")
+
+
+def _string_list(stage: str, key: str, value: Any) -> list[str]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [value]
+    if not isinstance(value, list) or not all(isinstance(v, (str, int, float)) for v in value):
+        raise _err(stage, key, "expected a list of strings")
+    return [str(v) for v in value]
+
+
+def _check_vars(stage: str, key: str, text: str, has_foreach: bool, params: dict[str, Any], allow_params: bool) -> None:
+    for var in _VAR.findall(text):
+        if var in _ITEM_VARS:
+            if not has_foreach:
+                raise _err(stage, key, f"'${{{var}}}' used but the stage has no foreach")
+        elif allow_params and P.has(params, var):
+            continue
+        elif allow_params:
+            raise _err(stage, key, f"'${{{var}}}' is neither an item variable nor a param{P.closest(var, params)}")
+        else:
+            raise _err(stage, key, f"'${{{var}}}': only ${{item}}, ${{item.name}}, ${{item.parent}} are allowed here")
+
+
+def _parse_foreach(stage: str, raw: Any, params: dict[str, Any]) -> Foreach:
+    if isinstance(raw, list):
+        if not raw or not all(isinstance(v, (str, int)) for v in raw):
+            raise _err(stage, "foreach", "expected a non-empty list of strings")
+        values = tuple(str(v) for v in raw)
+        if len(set(values)) != len(values):
+            raise _err(stage, "foreach", "duplicate values")
+        return Foreach("list", values=values)
+    if isinstance(raw, dict) and len(raw) == 1:
+        (kind, arg), = raw.items()
+        if kind == "glob" and isinstance(arg, str):
+            pattern = norm_path(stage, "foreach.glob", arg)
+            return Foreach("glob", pattern=pattern)
+        if kind == "param" and isinstance(arg, str):
+            if not P.has(params, arg):
+                raise _err(stage, "foreach.param", f"unknown param '{arg}'{P.closest(arg, params)}")
+            value = P.get(params, arg)
+            if not isinstance(value, list) or not all(isinstance(v, (str, int)) for v in value):
+                raise _err(stage, "foreach.param", f"param '{arg}' must be a list of strings")
+            return Foreach("param", values=tuple(str(v) for v in value), pattern=arg)
+    raise _err(stage, "foreach", "expected a list, {glob: PATTERN} or {param: KEY}")
+
+
+def parse_stage(name: str, body: Any, params: dict[str, Any]) -> StageDef:
+    """Validate one stage mapping from pipelines.yaml."""
+    if not re.match(r"^[A-Za-z_][\w-]*$", str(name)):
+        raise _err(str(name), None, "stage names are letters, digits, '_' and '-'")
+    if not isinstance(body, dict):
+        raise _err(name, None, "expected a mapping of call/cmd, deps, outs, params, foreach")
+    unknown = sorted(set(body) - STAGE_KEYS)
+    if unknown:
+        raise _err(name, unknown[0], f"unknown key (allowed: {', '.join(sorted(STAGE_KEYS))})")
+    call, cmd = body.get("call"), body.get("cmd")
+    if (call is None) == (cmd is None):
+        raise _err(name, "call", "give exactly one of 'call' (module:function) or 'cmd' (argv string)")
+    has_foreach = "foreach" in body
+    foreach = _parse_foreach(name, body["foreach"], params) if has_foreach else None
+    if call is not None:
+        if not isinstance(call, str) or not _CALL.match(call):
+            raise _err(name, "call", f"expected 'package.module:function', got {call!r}")
+    else:
+        if not isinstance(cmd, str) or not cmd.strip():
+            raise _err(name, "cmd", "expected a non-empty command string")
+        try:
+            shlex.split(cmd)
+        except ValueError as exc:
+            raise _err(name, "cmd", f"cannot split into arguments: {exc}") from None
+        _check_vars(name, "cmd", cmd, has_foreach, params, allow_params=True)
+    deps = [norm_path(name, "deps", d) for d in _string_list(name, "deps", body.get("deps"))]
+    outs = [norm_path(name, "outs", o) for o in _string_list(name, "outs", body.get("outs"))]
+    keys = _string_list(name, "params", body.get("params"))
+    for key, values in (("deps", deps), ("outs", outs), ("params", keys)):
+        for value in values:
+            _check_vars(name, key, value, has_foreach, params, allow_params=False)
+    for key in keys:
+        if "${" not in key and not P.has(params, key):
+            raise _err(name, "params", f"unknown param '{key}'{P.closest(key, params)}")
+    if foreach is not None:
+        for out in outs:
+            if "${item" not in out:
+                raise _err(name, "outs", f"'{out}' has no ${{item}}: every foreach item would overwrite it")
+        if foreach.kind != "glob":
+            for value in foreach.values:
+                for key in keys:
+                    concrete = substitute(key, value)
+                    if not P.has(params, concrete):
+                        raise _err(name, "params", f"unknown param '{concrete}' for item '{value}'")
+    if len(set(o.rstrip("/") for o in outs)) != len(outs):
+        raise _err(name, "outs", "the same path is listed twice")
+    desc = body.get("desc") or ""
+    return StageDef(name, call, cmd, tuple(deps), tuple(outs), tuple(keys), foreach, str(desc))
+
+
+def substitute(text: str, item: str | None, params: dict[str, Any] | None = None) -> str:
+    """Replace ${item}, ${item.name}, ${item.parent} (and ${param} in cmd) in `text`."""
+
+    def repl(match: re.Match[str]) -> str:
+        var = match.group(1)
+        if var in _ITEM_VARS and item is not None:
+            stripped = item.rstrip("/")
+            if var == "item":
+                return stripped
+            if var == "item.name":
+                return posixpath.basename(stripped)
+            return posixpath.dirname(stripped)
+        if params is not None:
+            value = P.get(params, var)
+            return value if isinstance(value, str) else json.dumps(value)
+        return match.group(0)
+
+    return _VAR.sub(repl, text)
+
+
+def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
+    """Read and validate pipelines.yaml and params.yaml under `root`."""
+    path = root / PIPELINE_FILE
+    if not path.is_file():
+        raise SpecError(f"{path}: no pipelines.yaml here (use -C WORKSPACE, or 'a2f init DIR')")
+    doc = P.load_yaml(path)
+    if not isinstance(doc, dict):
+        raise SpecError(f"{PIPELINE_FILE}: expected a mapping with a 'stages' key")
+    unknown = sorted(set(doc) - TOP_KEYS)
+    if unknown:
+        raise SpecError(f"{PIPELINE_FILE}: unknown top-level key '{unknown[0]}' (allowed: stages, params)")
+    tree: dict[str, Any] = {}
+    block = doc.get("params") or {}
+    if not isinstance(block, dict):
+        raise SpecError(f"{PIPELINE_FILE}: key 'params': expected a mapping")
+    tree.update(block)
+    params_path = root / PARAMS_FILE
+    if params_path.is_file():
+        from_file = P.load_yaml(params_path) or {}
+        if not isinstance(from_file, dict):
+            raise SpecError(f"{PARAMS_FILE}: expected a mapping at the top level")
+        clash = sorted(set(tree) & set(from_file))
+        if clash:
+            raise SpecError(f"{PARAMS_FILE}: key '{clash[0]}' is also in the params block of {PIPELINE_FILE}")
+        tree.update(from_file)
+    tree, applied = P.apply_overrides(tree, overrides or [])
+    raw_stages = doc.get("stages")
+    if not isinstance(raw_stages, dict) or not raw_stages:
+        raise SpecError(f"{PIPELINE_FILE}: key 'stages': expected a mapping of stage names")
+    stages = {str(name): parse_stage(str(name), body, tree) for name, body in raw_stages.items()}
+    for stage in stages.values():
+        if stage.call is not None:
+            from .codever import find_module
+
+            module = stage.call.split(":")[0]
+            if find_module(module, root) is None:
+                raise _err(stage.name, "call", f"module '{module}' not found (not in the workspace nor installed)")
+    return Pipeline(root=root, stages=stages, params=tree, overrides=applied)
+
+
+def glob_items(root: Path, pattern: str) -> list[str]:
+    """Items of a glob foreach: matches relative to the pattern's fixed leading folders, sorted."""
+    parts = pattern.rstrip("/").split("/")
+    fixed: list[str] = []
+    for part in parts:
+        if globlib.has_magic(part):
+            break
+        fixed.append(part)
+    base = "/".join(fixed)
+    want_dir = pattern.endswith("/")
+    items = []
+    for match in globlib.glob(pattern.rstrip("/"), root_dir=root):
+        full = root / match
+        if want_dir and not full.is_dir():
+            continue
+        if any(p.startswith(".") for p in Path(match).parts):
+            continue  # temporary and hidden folders are never items
+        rel = posixpath.relpath(match.replace("\\", "/"), base) if base else match
+        items.append(rel)
+    return sorted(items)
+
+
+def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
+    """The concrete items of a stage now (a glob foreach reads the workspace)."""
+    if stage.foreach is None:
+        return [Item(stage.name, None, stage.call, stage.cmd and substitute(stage.cmd, None, pipeline.params),
+                     stage.deps, stage.outs, stage.params)]
+    if stage.foreach.kind == "glob":
+        keys = glob_items(pipeline.root, stage.foreach.pattern)
+    else:
+        keys = list(stage.foreach.values)
+    items = []
+    for key in keys:
+        items.append(
+            Item(
+                stage.name,
+                key,
+                stage.call,
+                stage.cmd and substitute(stage.cmd, key, pipeline.params),
+                tuple(norm_path(stage.name, f"deps (item '{key}')", substitute(d, key)) for d in stage.deps),
+                tuple(norm_path(stage.name, f"outs (item '{key}')", substitute(o, key)) for o in stage.outs),
+                tuple(substitute(p, key) for p in stage.params),
+            )
+        )
+    return items

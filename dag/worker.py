@@ -1,0 +1,127 @@
+"""Runs one task inside a worker process: output to the item's log, the call or command, the outcome."""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import logging
+import os
+import signal
+import subprocess
+import sys
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .context import StageContext
+
+_queue = None
+
+
+@dataclass
+class Task:
+    """One item to execute; plain data so it crosses process boundaries."""
+
+    item_id: str
+    stage: str
+    item: str | None
+    root: str
+    log_path: str
+    call: str | None = None
+    argv: list[str] | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    deps: list[str] = field(default_factory=list)
+    outs: list[str] = field(default_factory=list)
+    declared_outs: list[str] = field(default_factory=list)
+    jobs: int = 1
+
+
+@dataclass
+class Outcome:
+    """How a task ended: ok, or a one-line error (details in the log)."""
+
+    item_id: str
+    ok: bool
+    error: str = ""
+
+
+def _die_with_parent() -> None:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: never outlive the runner
+    except (OSError, AttributeError):
+        pass
+
+
+def init_worker(queue) -> None:
+    """Process-pool initializer: progress channel, parent-death signal, default SIGINT."""
+    global _queue
+    _queue = queue
+    _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the runner decides what Ctrl-C does
+
+
+def _report(item_id: str):
+    def send(event: dict[str, Any]) -> None:
+        if _queue is not None:
+            _queue.put((item_id, event))
+
+    return send
+
+
+def execute(task: Task) -> Outcome:
+    """Run a task with stdout/stderr (fd 1 and 2) sent to its log file."""
+    Path(task.log_path).parent.mkdir(parents=True, exist_ok=True)
+    saved = os.dup(1), os.dup(2)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with open(task.log_path, "w", buffering=1, encoding="utf-8") as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        handler = logging.StreamHandler(log)
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        logger = logging.getLogger(f"a2f.{task.item_id}")
+        logger.handlers[:] = [handler]
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+        old_out, old_err = sys.stdout, sys.stderr
+        sys.stdout = sys.stderr = log
+        try:
+            return _run(task, logger)
+        finally:
+            sys.stdout, sys.stderr = old_out, old_err
+            log.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def _run(task: Task, logger: logging.Logger) -> Outcome:
+    os.chdir(task.root)
+    if task.argv is not None:
+        logger.info("cmd: %s", " ".join(task.argv))
+        try:
+            proc = subprocess.run(task.argv, cwd=task.root, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+        except OSError as exc:
+            return Outcome(task.item_id, False, f"cannot start '{task.argv[0]}': {exc.strerror}")
+        if proc.returncode != 0:
+            how = f"killed by signal {-proc.returncode}" if proc.returncode < 0 else f"exit code {proc.returncode}"
+            return Outcome(task.item_id, False, f"command failed ({how})")
+        return Outcome(task.item_id, True)
+    if task.root not in sys.path:
+        sys.path.insert(0, task.root)
+    module_name, func_name = task.call.split(":")
+    ctx = StageContext(Path(task.root), task.stage, task.item, [Path(d) for d in task.deps],
+                       [Path(o) for o in task.outs], task.declared_outs, task.jobs, logger, _report(task.item_id))
+    try:
+        func = getattr(importlib.import_module(module_name), func_name)
+        func(task.params, ctx)
+    except BaseException as exc:  # noqa: BLE001 - every failure becomes one line, traceback in the log
+        traceback.print_exc()
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if not getattr(exc, "user_facing", False) and not isinstance(exc, (ValueError, OSError)):
+            msg = f"{type(exc).__name__}: {msg}"
+        return Outcome(task.item_id, False, msg)
+    return Outcome(task.item_id, True)

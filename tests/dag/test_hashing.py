@@ -1,0 +1,50 @@
+"""The hash cache: unchanged files are not re-read; changed content is always seen."""
+
+from __future__ import annotations
+
+import os
+
+from dag.hashing import HashCache
+
+
+def _make(root, n=20):
+    (root / "d" / "sub").mkdir(parents=True)
+    for i in range(n):
+        (root / "d" / ("sub" if i % 2 else "") / f"f{i}.bin").write_bytes(os.urandom(1000))
+    old = 1_600_000_000
+    for p in (root / "d").rglob("*.bin"):
+        os.utime(p, (old, old))
+
+
+def test_warm_cache_reads_no_bytes(tmp_path):
+    _make(tmp_path)
+    cold = HashCache(tmp_path)
+    first = cold.hash_path("d/")
+    assert cold.hashed_bytes == 20_000
+    cold.save()
+    warm = HashCache(tmp_path)
+    assert warm.hash_path("d/") == first
+    assert warm.hashed_bytes == 0
+
+
+def test_same_size_same_mtime_edit_is_seen_through_inode(tmp_path):
+    _make(tmp_path)
+    cache = HashCache(tmp_path)
+    before = cache.hash_path("d/").hash
+    cache.save()
+    target = tmp_path / "d" / "f0.bin"
+    st = target.stat()
+    replacement = tmp_path / "new.bin"
+    replacement.write_bytes(os.urandom(1000))
+    os.utime(replacement, ns=(st.st_atime_ns, st.st_mtime_ns))
+    os.replace(replacement, target)
+    assert HashCache(tmp_path).hash_path("d/").hash != before
+
+
+def test_folder_hash_depends_on_names_and_content(tmp_path):
+    _make(tmp_path)
+    cache = HashCache(tmp_path)
+    h1 = cache.hash_path("d/").hash
+    os.rename(tmp_path / "d" / "f0.bin", tmp_path / "d" / "renamed.bin")
+    assert cache.hash_path("d/").hash != h1
+    assert cache.hash_path("missing/").hash is None
