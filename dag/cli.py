@@ -33,7 +33,7 @@ def cmd_init(args: argparse.Namespace) -> int:
     target = Path(args.dir)
     if target.exists() and not target.is_dir():
         raise UserError(f"{target}: exists and is not a folder", code=2)
-    name = "pipelines-nosim.yaml" if args.no_simulator else "pipelines.yaml"
+    name = "pipelines.yaml"
     dest = target / "pipelines.yaml"
     if dest.exists() and not args.force:
         raise UserError(f"{dest}: already exists (use --force to overwrite)", code=2)
@@ -41,9 +41,7 @@ def cmd_init(args: argparse.Namespace) -> int:
     for src, dst in ((name, "pipelines.yaml"), ("params.yaml", "params.yaml"), ("gitignore", ".gitignore")):
         text = (TEMPLATES / src).read_text(encoding="utf-8")
         (target / dst).write_text(text, encoding="utf-8")
-    if args.no_simulator:
-        (target / "raw").mkdir(exist_ok=True)
-    print(f"initialised workspace {target} ({'no simulator' if args.no_simulator else 'simulated sessions'}); next: a2f -C {target} run")
+    print(f"initialised workspace {target}; next: a2f -C {target} run")
     return 0
 
 
@@ -125,7 +123,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("init", help="write a new workspace")
     p.add_argument("dir")
-    p.add_argument("--no-simulator", action="store_true", help="no simulated capture stage: bring your own takes")
     p.add_argument("--force", action="store_true", help="overwrite an existing pipelines.yaml")
     p.set_defaults(func=cmd_init)
 
@@ -157,12 +154,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.set_defaults(func=cmd_params)
 
-    for register in _REGISTRARS:
-        register(sub)
+    p = sub.add_parser("simulate", help="synthetic performer: write simulated session folders")
+    p.add_argument("out")
+    p.add_argument("--subsets", default="F1,F2,F3,F4,M1,M2")
+    p.add_argument("--minutes", type=float, default=1.0, help="minutes of session per subset")
+    p.add_argument("--take-seconds", type=float, default=60.0)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--video", choices=["none", "rgbd"], default="none")
+    p.add_argument("--no-faults", action="store_true", help="a perfect rig: no offset, drift, drops or dropouts")
+    p.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    p.set_defaults(func=_plugin("capture.cli", "cmd_simulate"))
     return parser
-
-
-_REGISTRARS: list = []
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -116,3 +116,14 @@ def inside(root: Path, rel: str) -> bool:
     real_root = os.path.realpath(root)
     target = os.path.realpath(root / rel.rstrip("/"))
     return target == real_root or target.startswith(real_root + os.sep)
+
+
+def prune_empty_parents(root: Path, rel: str) -> None:
+    """Remove folders left empty above out `rel` (made for its temp path), up to the workspace."""
+    parent = (root / rel.rstrip("/")).parent
+    while parent != root and root in parent.parents:
+        try:
+            parent.rmdir()
+        except OSError:
+            return
+        parent = parent.parent

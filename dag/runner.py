@@ -348,6 +348,7 @@ class Run:
                 fsutil.remove(fsutil.sibling(self.root, out, fsutil.TMP))
             else:
                 fsutil.restore(self.root, out)
+            fsutil.prune_empty_parents(self.root, out)
 
     def loop(self) -> None:
         """Start stages as their upstream finishes; keep up to `jobs` items in flight."""

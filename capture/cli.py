@@ -1,0 +1,67 @@
+"""`a2f simulate`: the synthetic performer writing session folders directly (fixtures for tests and benchmarks)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from .session import SUBSETS
+
+
+def _one(job: tuple[str, int, float, int, bool, str]) -> tuple[str, float, float]:
+    from .sim.export import write_take
+    from .sim.faults import FaultConfig
+    from .sim.performer import perform
+
+    subset, index, seconds, seed, faults, out = job
+    t0 = time.process_time()
+    take = perform(subset, index, seconds, seed, FaultConfig() if faults else FaultConfig.none())
+    final = Path(out) / subset / take.take_id
+    tmp = final.with_name(f".{take.take_id}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    write_take(take, tmp)
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(tmp, final)
+    return f"{subset}/{take.take_id}", len(take.audio) / 48000, time.process_time() - t0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Generate takes for the chosen subsets: about `minutes` of session each, in takes of `take_seconds`."""
+    from dag.errors import UserError
+
+    subsets = [s.strip() for s in args.subsets.split(",") if s.strip()]
+    bad = [s for s in subsets if s not in SUBSETS]
+    if bad:
+        raise UserError(f"--subsets: unknown subset '{bad[0]}' (choose from {','.join(SUBSETS)})", code=2)
+    if args.minutes <= 0 or args.take_seconds < 5:
+        raise UserError("--minutes must be positive and --take-seconds at least 5", code=2)
+    if args.video != "none":
+        raise UserError("--video rgbd: RGB-D fixture recording through depthai is not built yet; use --video none", code=2)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for subset in subsets:
+        n = max(1, round(args.minutes * 60 / args.take_seconds))
+        seconds = args.minutes * 60 / n
+        jobs += [(subset, i, seconds, args.seed, not args.no_faults, str(out)) for i in range(n)]
+    t0 = time.monotonic()
+    done_s = 0.0
+    cpu = 0.0
+    with ProcessPoolExecutor(max(1, args.jobs)) as pool:
+        for k, (name, secs, cpu_s) in enumerate(pool.map(_one, jobs), 1):
+            done_s += secs
+            cpu += cpu_s
+            wall = time.monotonic() - t0
+            eta = wall / k * (len(jobs) - k)
+            print(f"simulate [{k}/{len(jobs)}] {name} {secs:.0f}s | {done_s / wall:.1f}x real time, ETA {eta:.0f}s",
+                  file=sys.stderr)
+    wall = time.monotonic() - t0
+    print(f"wrote {len(jobs)} takes, {done_s / 60:.1f} min of session, to {out} in {wall:.1f}s "
+          f"({done_s / max(cpu, 1e-9):.1f} session-min per CPU-min)")
+    return 0

@@ -1,0 +1,96 @@
+"""session.json: the versioned record of one capture take, written once here and read by later stages."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+SCHEMA_VERSION = 1
+SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")
+
+
+class SessionError(ValueError):
+    """A session folder or session.json that cannot be used; the message names file and field."""
+
+    user_facing = True
+
+
+@dataclass
+class AudioInfo:
+    """The host microphone recording."""
+
+    file: str = "audio.wav"
+    sample_rate: int = 48000
+    channels: int = 1
+    first_sample_time: float = 0.0  # capture clock, seconds, as the host measured it
+    xruns: int = 0
+
+
+@dataclass
+class Counts:
+    """Frame and audio bookkeeping."""
+
+    frames: int = 0
+    dropped_frames: int = 0
+    audio_xruns: int = 0
+
+
+@dataclass
+class Session:
+    """Everything about one take that later stages need, except the media themselves."""
+
+    take_id: str
+    subset: str
+    actor_id: str
+    script: str
+    face_region: str  # "lower" | "full"
+    fps: float = 30.0
+    camera: dict[str, Any] = field(default_factory=lambda: {"model": "unknown", "serial": ""})
+    calibration: dict[str, Any] | None = None
+    audio: AudioInfo = field(default_factory=AudioInfo)
+    capture_start: float = 0.0
+    capture_end: float = 0.0
+    counts: Counts = field(default_factory=Counts)
+    solver: str = "solver.csv"
+    video: dict[str, str] = field(default_factory=dict)  # stream name -> file, empty when no video
+    source: str = "capture"  # capture | replay | simulate | add-take
+    schema_version: int = SCHEMA_VERSION
+
+    def to_json(self) -> str:
+        """Canonical JSON text."""
+        return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+
+    def write(self, folder: Path) -> Path:
+        """Write session.json into a take folder."""
+        path = folder / "session.json"
+        path.write_text(self.to_json(), encoding="utf-8")
+        return path
+
+    @classmethod
+    def read(cls, folder: Path) -> "Session":
+        """Read and check a take's session.json; SessionError names the field at fault."""
+        path = folder / "session.json"
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise SessionError(f"{path}: missing (not a session folder)") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise SessionError(f"{path}: not valid JSON ({exc})") from None
+        if not isinstance(doc, dict):
+            raise SessionError(f"{path}: expected a JSON object")
+        version = doc.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise SessionError(f"{path}: field schema_version: {version!r} is not supported (expected {SCHEMA_VERSION})")
+        try:
+            audio = AudioInfo(**doc.pop("audio", {}))
+            counts = Counts(**doc.pop("counts", {}))
+            session = cls(audio=audio, counts=counts, **doc)
+        except TypeError as exc:
+            raise SessionError(f"{path}: {exc}") from None
+        if session.face_region not in ("lower", "full"):
+            raise SessionError(f"{path}: field face_region: {session.face_region!r} is not 'lower' or 'full'")
+        if not session.fps or session.fps <= 0:
+            raise SessionError(f"{path}: field fps: must be positive")
+        return session

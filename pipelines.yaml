@@ -1,0 +1,1 @@
+dag/templates/pipelines.yaml
