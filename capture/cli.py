@@ -13,19 +13,19 @@ from pathlib import Path
 from .session import SUBSETS
 
 
-def _one(job: tuple[str, int, float, int, bool, str]) -> tuple[str, float, float]:
+def _one(job: tuple[str, int, float, int, bool, str, bool]) -> tuple[str, float, float]:
     from .sim.export import write_take
     from .sim.faults import FaultConfig
     from .sim.performer import perform
 
-    subset, index, seconds, seed, faults, out = job
+    subset, index, seconds, seed, faults, out, video = job
     t0 = time.process_time()
     take = perform(subset, index, seconds, seed, FaultConfig() if faults else FaultConfig.none())
     final = Path(out) / subset / take.take_id
     tmp = final.with_name(f".{take.take_id}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    write_take(take, tmp)
+    write_take(take, tmp, video=video)
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     return f"{subset}/{take.take_id}", len(take.audio) / 48000, time.process_time() - t0
@@ -41,15 +41,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UserError(f"--subsets: unknown subset '{bad[0]}' (choose from {','.join(SUBSETS)})", code=2)
     if args.minutes <= 0 or args.take_seconds < 5:
         raise UserError("--minutes must be positive and --take-seconds at least 5", code=2)
-    if args.video != "none":
-        raise UserError("--video rgbd: RGB-D fixture recording through depthai is not built yet; use --video none", code=2)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []
     for subset in subsets:
         n = max(1, round(args.minutes * 60 / args.take_seconds))
         seconds = args.minutes * 60 / n
-        jobs += [(subset, i, seconds, args.seed, not args.no_faults, str(out)) for i in range(n)]
+        jobs += [(subset, i, seconds, args.seed, not args.no_faults, str(out), args.video == "rgbd") for i in range(n)]
     t0 = time.monotonic()
     done_s = 0.0
     cpu = 0.0
@@ -65,3 +63,44 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(f"wrote {len(jobs)} takes, {done_s / 60:.1f} min of session, to {out} in {wall:.1f}s "
           f"({done_s / max(cpu, 1e-9):.1f} session-min per CPU-min)")
     return 0
+
+
+def cmd_capture(args: argparse.Namespace) -> int:
+    """`a2f capture`: replay a recorded fixture (or, with a camera attached, record live) into a session folder."""
+    from dag.errors import UserError
+
+    from .session import SessionError
+
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise UserError(f"--out {out}: exists and is not empty", code=2)
+    if args.replay:
+        fixture = Path(args.replay)
+        if not fixture.is_dir():
+            raise UserError(f"--replay {fixture}: no such folder", code=2)
+        tmp = out.with_name(f".{out.name}.tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        try:
+            from .replay import replay_take
+
+            session = replay_take(fixture, tmp)
+        except SessionError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise UserError(str(exc), code=2) from None
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        if out.exists():
+            out.rmdir()
+        os.replace(tmp, out)
+        print(f"replayed {fixture} -> {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
+        return 0
+    from . import rig
+
+    try:
+        device = rig.find_device_or_fail()
+    except RuntimeError as exc:
+        raise UserError(str(exc)) from None
+    raise UserError(f"found camera {device.getDeviceId()}, but the live capture pipeline is not built yet; "
+                    "use --replay FIXTURE_DIR")

@@ -1,4 +1,5 @@
-"""The `capture` pipeline stage: one simulated take per item (`F1/sim-000`), written as a session folder."""
+"""Capture stages: `fixtures` (the synthetic performer records a take) and `capture` (a fixture replayed
+through the depthai capture pipeline into a raw session folder); one item per take (`F1/sim-000`)."""
 
 from __future__ import annotations
 
@@ -20,15 +21,18 @@ def parse_item(item: str) -> tuple[str, int]:
     return m.group(1), int(m.group(2))
 
 
-def run(params: dict[str, Any], ctx) -> None:
-    """Simulate the take named by the item into the stage's temporary out folder."""
+def simulate(params: dict[str, Any], ctx) -> None:
+    """Perform and record the take named by the item into the stage's temporary out folder."""
     cfg = params["capture"]
     subset, index = parse_item(ctx.item)
     faults = FaultConfig.from_params(cfg.get("faults"))
+    video = cfg.get("video", "rgbd")
+    if video not in ("rgbd", "none"):
+        raise ValueError(f"params.yaml: capture.video: {video!r} is not 'rgbd' or 'none'")
     ctx.progress(0, 2, "steps", force=True)
     take = perform(subset, index, float(cfg["take_seconds"]), int(cfg["seed"]), faults)
     ctx.progress(1, 2, "steps", force=True)
-    session = write_take(take, ctx.outs[0])
+    session = write_take(take, ctx.outs[0], video=video == "rgbd")
     ctx.log.info("take %s/%s: %d frames (%d dropped), %.1f s audio", subset, session.take_id, session.counts.frames,
                  session.counts.dropped_frames, len(take.audio) / session.audio.sample_rate)
     ctx.progress(2, 2, "steps", force=True)
@@ -41,3 +45,11 @@ def take_list(minutes: dict[str, float], take_seconds: float) -> list[str]:
         n = max(1, round(mins * 60 / take_seconds))
         out += [f"{subset}/sim-{i:03d}" for i in range(n)]
     return out
+
+
+def replay(params: dict[str, Any], ctx) -> None:
+    """Replay the item's fixture through the capture pipeline into the raw session folder."""
+    from .replay import replay_take
+
+    session = replay_take(ctx.deps[0], ctx.outs[0])
+    ctx.log.info("replayed %s: %d frames, %d dropped", ctx.deps[0], session.counts.frames, session.counts.dropped_frames)

@@ -160,10 +160,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--minutes", type=float, default=1.0, help="minutes of session per subset")
     p.add_argument("--take-seconds", type=float, default=60.0)
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--video", choices=["none", "rgbd"], default="none")
+    p.add_argument("--video", choices=["none", "rgbd"], default="rgbd", help="rgbd: record RGB-D through depthai; none: audio and solver only")
     p.add_argument("--no-faults", action="store_true", help="a perfect rig: no offset, drift, drops or dropouts")
     p.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
     p.set_defaults(func=_plugin("capture.cli", "cmd_simulate"))
+
+    p = sub.add_parser("capture", help="record a take from a camera, or replay a recorded fixture")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--device", metavar="auto|ID", help="an attached OAK camera")
+    src.add_argument("--replay", metavar="FIXTURE_DIR", help="a recorded take to replay through the capture pipeline")
+    p.add_argument("--out", required=True, help="the session folder to write")
+    p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
     return parser
 
 

@@ -2,6 +2,7 @@
 capture:
   seed: 1
   take_seconds: 60          # length of each simulated take
+  video: rgbd               # rgbd: render and record RGB-D through depthai (~25 MB/min); none: audio + solver only
   faults:                   # rig faults, like a real rig's; `enabled: false` gives a perfect rig
     enabled: true
   # one item per simulated take: SUBSET/sim-NNN (F1-F4: female actor, lower face; M1-M2: male, full face)

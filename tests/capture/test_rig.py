@@ -1,0 +1,68 @@
+"""depthai recording and replay: what comes out of a replay is what went into the recording."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from capture import rig
+from capture.replay import replay_take
+from capture.session import Session
+from capture.sim.export import write_take
+from capture.sim.faults import FaultConfig
+from capture.sim.performer import perform
+from capture.sim.render import render_depth
+from tests.conftest import a2f
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    fixture = tmp_path_factory.mktemp("fixture")
+    take = perform("M1", 1, 5.0, seed=2, faults=FaultConfig())
+    write_take(take, fixture, video=True)
+    out = tmp_path_factory.mktemp("replayed")
+    session = replay_take(fixture, out)
+    return take, fixture, out, session
+
+
+def test_replay_gives_identical_frames_sequence_numbers_and_timestamps(recorded):
+    take, fixture, out, _ = recorded
+    rgb_a, depth_a = rig.read_frames(fixture)
+    rgb_b, depth_b = rig.read_frames(out)
+    assert [f[0] for f in rgb_b] == [f[0] for f in depth_b] == [int(s) for s in take.frame_seq]
+    assert np.allclose([f[1] for f in rgb_b], take.frame_time, atol=1e-6)
+    assert all(np.array_equal(a[2], b[2]) for a, b in zip(rgb_a, rgb_b))
+    assert all(np.array_equal(a[2], b[2]) for a, b in zip(depth_a, depth_b))
+
+
+def test_recorded_depth_is_bit_exact(recorded):
+    take, fixture, _, _ = recorded
+    _, depth = rig.read_frames(fixture)
+    assert depth[0][2].dtype == np.uint16
+    assert all(np.array_equal(d, render_depth(take.clean[s], take.head[s])) for s, _, d in depth)
+
+
+def test_replay_counts_drops_from_sequence_gaps(recorded):
+    take, _, out, session = recorded
+    assert session.counts.dropped_frames == len(take.plan.dropped_frames) > 0
+    assert session.counts.frames == len(take.frame_seq)
+    assert session.camera["model"].startswith("replay:") and Session.read(out).source == "replay"
+    assert (out / "solver.csv").read_bytes() == (recorded[1] / "solver.csv").read_bytes()
+
+
+def test_capture_device_auto_without_camera_fails_fast(tmp_path):
+    t0 = time.monotonic()
+    proc = a2f(tmp_path, "capture", "--device", "auto", "--out", str(tmp_path / "take"))
+    assert time.monotonic() - t0 < 10
+    assert proc.returncode == 1 and "no OAK camera found" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "take").exists()
+
+
+def test_capture_replay_command_writes_a_session(recorded, tmp_path):
+    _, fixture, _, _ = recorded
+    out = tmp_path / "take"
+    proc = a2f(tmp_path, "capture", "--replay", str(fixture), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert Session.read(out).counts.frames == Session.read(fixture).counts.frames
