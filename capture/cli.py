@@ -104,3 +104,27 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     raise UserError(f"found camera {device.getDeviceId()}, but the live capture pipeline is not built yet; "
                     "use --replay FIXTURE_DIR")
+
+
+def cmd_preview(args: argparse.Namespace) -> int:
+    """`a2f preview TAKE_DIR -o take.mp4`."""
+    from dag.errors import UserError
+
+    from .preview import render_preview
+    from .session import SessionError
+
+    folder, out = Path(args.take), Path(args.o)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such take folder", code=2)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    try:
+        n = render_preview(folder, tmp)
+    except SessionError as exc:
+        tmp.unlink(missing_ok=True)
+        raise UserError(str(exc), code=2) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, out)
+    print(f"wrote {out}: {n} frames")
+    return 0

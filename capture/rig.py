@@ -237,23 +237,33 @@ def replay(fixture: Path, folder: Path, fps: float, expected: int | None = None,
     return stats
 
 
-def read_frames(folder: Path, fps: float = 30.0) -> tuple[list[tuple[int, float, np.ndarray]], list[tuple[int, float, np.ndarray]]]:
-    """All RGB and depth frames of a recorded take as (seq, timestamp, array), read with depthai's replay nodes."""
+def read_frames(folder: Path, fps: float = 30.0, expected: int | None = None
+                ) -> tuple[list[tuple[int, float, np.ndarray]], list[tuple[int, float, np.ndarray]]]:
+    """All RGB and depth frames of a recorded take as (seq, timestamp, array), read with depthai's replay nodes.
+
+    The frame count comes from the folder's session.json when not given; with a count the replay loops
+    and stops after it (see `replay` for why), without one it runs once at recorded speed.
+    """
     dai = _dai()
+    if expected is None and (folder / "session.json").is_file():
+        from .session import Session
+
+        expected = Session.read(folder).counts.frames
     out = []
     for stream in ("rgb", "depth"):
         got: list[tuple[int, float, np.ndarray]] = []
         with dai.Pipeline(False) as pipeline:
-            node = _replay_node(pipeline, folder, stream, fps)
+            node = _replay_node(pipeline, folder, stream, fps if expected else fps / REPLAY_SPEED, loop=expected is not None)
             queue = node.out.createOutputQueue(maxSize=64, blocking=True)
             pipeline.start()
             try:
-                while True:
+                while expected is None or len(got) < expected:
                     msg = queue.get()
                     arr = msg.getCvFrame() if stream == "rgb" else msg.getFrame()
                     got.append((msg.getSequenceNum(), msg.getTimestamp().total_seconds(), np.array(arr, copy=True)))
             except dai.MessageQueue.QueueException:
-                pass  # the queue closes when the replay ends
+                pass  # the queue closes when a single-pass replay ends
+            pipeline.stop()
         out.append(got)
     return out[0], out[1]
 

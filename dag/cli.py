@@ -171,6 +171,11 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--replay", metavar="FIXTURE_DIR", help="a recorded take to replay through the capture pipeline")
     p.add_argument("--out", required=True, help="the session folder to write")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
+
+    p = sub.add_parser("preview", help="render a take as video: RGB, depth, curves, audio")
+    p.add_argument("take", metavar="TAKE_DIR")
+    p.add_argument("-o", required=True, metavar="OUT.mp4")
+    p.set_defaults(func=_plugin("capture.cli", "cmd_preview"))
     return parser
 
 

@@ -66,3 +66,27 @@ def test_capture_replay_command_writes_a_session(recorded, tmp_path):
     proc = a2f(tmp_path, "capture", "--replay", str(fixture), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert Session.read(out).counts.frames == Session.read(fixture).counts.frames
+
+
+def test_preview_renders_rgb_depth_curves_with_audio(recorded, tmp_path):
+    import subprocess
+
+    import imageio_ffmpeg
+
+    take, _, out, _ = recorded
+    video = tmp_path / "take.mp4"
+    proc = a2f(tmp_path, "preview", str(out), "-o", str(video))
+    assert proc.returncode == 0, proc.stderr
+    info = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True).stderr
+    assert "Video: h264" in info and "960x240" in info and "Audio: aac" in info
+    import re
+
+    frames = int(re.search(r"wrote .*: (\d+) frames", proc.stdout).group(1))
+    assert abs(frames - len(take.clean)) <= 2  # one per frame slot, dropped frames repeated
+
+
+def test_preview_of_audio_only_take_is_a_clear_error(tmp_path):
+    take = perform("F1", 0, 5.0, seed=1, faults=FaultConfig())
+    write_take(take, tmp_path)
+    proc = a2f(tmp_path, "preview", str(tmp_path), "-o", str(tmp_path / "x.mp4"))
+    assert proc.returncode == 2 and "no RGB-D recording" in proc.stderr and not (tmp_path / "x.mp4").exists()
