@@ -66,34 +66,42 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_capture(args: argparse.Namespace) -> int:
-    """`a2f capture`: replay a recorded fixture (or, with a camera attached, record live) into a session folder."""
+    """`a2f capture`: replay a recorded fixture, record from a camera, or recover a killed take."""
     from dag.errors import UserError
 
-    from .session import SessionError
+    from .session import Session, SessionError
 
+    if args.recover:
+        from .replay import recover_take
+
+        try:
+            session = recover_take(Path(args.recover))
+        except SessionError as exc:
+            raise UserError(str(exc), code=2) from None
+        print(f"recovered {args.recover}: {session.counts.frames} frames, ends at {session.capture_end:.3f} s")
+        return 0
+    if not args.out:
+        raise UserError("--out DIR is required with --replay and --device", code=2)
     out = Path(args.out)
-    if out.exists() and any(out.iterdir()):
-        raise UserError(f"--out {out}: exists and is not empty", code=2)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise UserError(f"--out {out}: exists and is not an empty folder", code=2)
     if args.replay:
+        from .replay import replay_take
+
         fixture = Path(args.replay)
         if not fixture.is_dir():
             raise UserError(f"--replay {fixture}: no such folder", code=2)
-        tmp = out.with_name(f".{out.name}.tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
         try:
-            from .replay import replay_take
-
-            session = replay_take(fixture, tmp)
+            Session.read(fixture)  # validate before anything is written
         except SessionError as exc:
-            shutil.rmtree(tmp, ignore_errors=True)
             raise UserError(str(exc), code=2) from None
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        if out.exists():
-            out.rmdir()
-        os.replace(tmp, out)
+        out.mkdir(parents=True, exist_ok=True)
+        try:
+            session = replay_take(fixture, out, crash_safe=True, speed=1.0 if args.realtime else None)
+        except SessionError as exc:
+            if not any(p.name != "journal" for p in out.iterdir()):
+                shutil.rmtree(out)
+            raise UserError(str(exc), code=2) from None
         print(f"replayed {fixture} -> {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
         return 0
     from . import rig
@@ -102,8 +110,12 @@ def cmd_capture(args: argparse.Namespace) -> int:
         device = rig.find_device_or_fail()
     except RuntimeError as exc:
         raise UserError(str(exc)) from None
-    raise UserError(f"found camera {device.getDeviceId()}, but the live capture pipeline is not built yet; "
-                    "use --replay FIXTURE_DIR")
+    from .live import capture_live
+
+    out.mkdir(parents=True, exist_ok=True)
+    session = capture_live(out, device, seconds=args.seconds)
+    print(f"captured {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
+    return 0
 
 
 def cmd_preview(args: argparse.Namespace) -> int:

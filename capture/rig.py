@@ -8,6 +8,7 @@ RecordMessage (.mcap, RAW16 depth) write the take, keeping sequence numbers and 
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import threading
 import time
@@ -77,6 +78,7 @@ def make_checker_class():
             self.on_frame: Callable[[str, int, float], None] | None = None
             self.wrapped: set[str] = set()  # streams whose looping replay came round again
             self.limit: int | None = None  # frames per stream that make up the take
+            self.journal = None  # a capture.journal.Journal when the take must survive a crash
 
         def run(self) -> None:
             while self.isRunning():
@@ -93,6 +95,8 @@ def make_checker_class():
                         self.wrapped.add(name)  # a second pass of a looping replay: not part of the take
                         continue
                     self.stats[name].see(seq, ts)
+                    if self.journal is not None:
+                        self.journal.append(name, seq, ts, msg.getCvFrame() if name == "rgb" else msg.getFrame())
                     out.send(msg)
                     if self.on_frame:
                         self.on_frame(name, msg.getSequenceNum(), ts)
@@ -117,26 +121,31 @@ def make_mock_camera_class():
             self.depth = self.createOutput()
             self.frames: Iterator[tuple[int, float, np.ndarray, np.ndarray]] = iter(())
             self.done = threading.Event()
+            self.period = 0.0  # seconds between frames; 0 sends as fast as the pipeline takes them
 
         def run(self) -> None:
             try:
-                for seq, ts, rgb, depth in self.frames:
+                for seq, ts, rgb, depth in self.frames:  # either image may be None: that stream skips the frame
+                    if self.period:
+                        time.sleep(self.period)
                     stamp = datetime.timedelta(seconds=float(ts))
-                    img = dai.ImgFrame()
-                    img.setCvFrame(rgb, dai.ImgFrame.Type.BGR888i)
-                    img.setSequenceNum(int(seq))
-                    img.setTimestamp(stamp)
-                    img.setTimestampDevice(stamp)
-                    d = dai.ImgFrame()
-                    d.setFrame(depth)
-                    d.setType(dai.ImgFrame.Type.RAW16)
-                    d.setWidth(depth.shape[1])
-                    d.setHeight(depth.shape[0])
-                    d.setSequenceNum(int(seq))
-                    d.setTimestamp(stamp)
-                    d.setTimestampDevice(stamp)
-                    self.rgb.send(img)
-                    self.depth.send(d)
+                    if rgb is not None:
+                        img = dai.ImgFrame()
+                        img.setCvFrame(rgb, dai.ImgFrame.Type.BGR888i)
+                        img.setSequenceNum(int(seq))
+                        img.setTimestamp(stamp)
+                        img.setTimestampDevice(stamp)
+                        self.rgb.send(img)
+                    if depth is not None:
+                        d = dai.ImgFrame()
+                        d.setFrame(depth)
+                        d.setType(dai.ImgFrame.Type.RAW16)
+                        d.setWidth(depth.shape[1])
+                        d.setHeight(depth.shape[0])
+                        d.setSequenceNum(int(seq))
+                        d.setTimestamp(stamp)
+                        d.setTimestampDevice(stamp)
+                        self.depth.send(d)
                     if not self.isRunning():
                         break
             finally:
@@ -178,13 +187,14 @@ def _drain(pipeline, checker, expected: int | None, finished: Callable[[], bool]
         time.sleep(0.01)
 
 
-def record_frames(folder: Path, frames: Iterator[tuple[int, float, np.ndarray, np.ndarray]], n_frames: int,
-                  fps: float) -> dict[str, StreamStats]:
+def record_frames(folder: Path, frames: Iterator[tuple[int, float, np.ndarray | None, np.ndarray | None]],
+                  n_frames: int | None, fps: float, speed: float | None = None) -> dict[str, StreamStats]:
     """Record rendered frames through the mock camera, checker and depthai recorders into `folder`."""
     dai = _dai()
     with dai.Pipeline(False) as pipeline:
         cam = pipeline.create(make_mock_camera_class())
         cam.frames = frames
+        cam.period = 1 / (fps * speed) if speed else 0.0
         checker = pipeline.create(make_checker_class())
         cam.rgb.link(checker.rgb_in)
         cam.depth.link(checker.depth_in)
@@ -211,7 +221,7 @@ def _replay_node(pipeline, fixture: Path, stream: str, fps: float, loop: bool = 
 
 
 def replay(fixture: Path, folder: Path, fps: float, expected: int | None = None,
-           on_frame: Callable[[str, int, float], None] | None = None) -> dict[str, StreamStats]:
+           on_frame: Callable[[str, int, float], None] | None = None, journal=None) -> dict[str, StreamStats]:
     """Replay a fixture's RGB-D recording through the checker into new recordings under `folder`.
 
     depthai stops a whole pipeline when a non-looping replay node ends, dropping frames still queued
@@ -221,17 +231,24 @@ def replay(fixture: Path, folder: Path, fps: float, expected: int | None = None,
     """
     dai = _dai()
     stats: dict[str, StreamStats] = {}
-    for stream in ("rgb", "depth"):
-        with dai.Pipeline(False) as pipeline:
+    with contextlib.ExitStack() as stack:
+        running = []
+        for stream in ("rgb", "depth"):  # both streams at once, as a camera delivers them
+            pipeline = stack.enter_context(dai.Pipeline(False))
             node = _replay_node(pipeline, fixture, stream, fps, loop=expected is not None)
             checker = pipeline.create(make_checker_class())
             checker.on_frame = on_frame
             checker.limit = expected
+            checker.journal = journal
             node.out.link(checker.rgb_in if stream == "rgb" else checker.depth_in)
             _recorders(pipeline, checker, folder, fps, (stream,))
+            running.append((stream, pipeline, node, checker))
+        for _, pipeline, _, _ in running:
             pipeline.start()
+        for stream, pipeline, node, checker in running:
             _drain(pipeline, checker, expected, lambda: stream in checker.wrapped or not node.isRunning(), (stream,))
-            time.sleep(0.3)  # the recorder writes what the checker has passed on
+        time.sleep(0.3)  # the recorders write what the checkers have passed on
+        for stream, pipeline, _, checker in running:
             pipeline.stop()
             stats[stream] = checker.stats[stream]
     return stats

@@ -56,6 +56,7 @@ class Session:
     solver: str = "solver.csv"
     video: dict[str, str] = field(default_factory=dict)  # stream name -> file, empty when no video
     source: str = "capture"  # capture | replay | simulate | add-take
+    state: str = "complete"  # recording (a crash left it; `a2f capture --recover`) | complete | recovered
     schema_version: int = SCHEMA_VERSION
 
     def to_json(self) -> str:
@@ -63,9 +64,13 @@ class Session:
         return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
 
     def write(self, folder: Path) -> Path:
-        """Write session.json into a take folder."""
+        """Write session.json into a take folder (atomically: a crash leaves the old or the new)."""
+        import os
+
         path = folder / "session.json"
-        path.write_text(self.to_json(), encoding="utf-8")
+        tmp = folder / ".session.json.tmp"
+        tmp.write_text(self.to_json(), encoding="utf-8")
+        os.replace(tmp, path)
         return path
 
     @classmethod

@@ -38,3 +38,58 @@ def read(path: Path) -> tuple[np.ndarray, int]:
     else:
         raise ValueError(f"{path}: unsupported sample width {width} bytes")
     return x.reshape(-1, chans), rate
+
+
+class GrowingWav:
+    """A 16-bit PCM WAV written as it is recorded; sizes in the header are patched on close or by `repair`."""
+
+    def __init__(self, path: Path, rate: int, channels: int = 1) -> None:
+        import os
+
+        self.path = path
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.write(self.fd, _header(rate, channels, 0))
+        self.rate, self.channels, self.samples = rate, channels, 0
+
+    def append(self, block: np.ndarray) -> None:
+        """Add int16 samples (n,) or (n, channels) with one write."""
+        import os
+
+        data = np.ascontiguousarray(block, dtype="<i2")
+        os.write(self.fd, data.tobytes())
+        self.samples += len(data)
+
+    def close(self) -> None:
+        """Patch the header sizes and close."""
+        import os
+
+        os.close(self.fd)
+        repair(self.path)
+
+
+def _header(rate: int, channels: int, data_bytes: int) -> bytes:
+    import struct
+
+    block = 2 * channels
+    return (b"RIFF" + struct.pack("<I", 36 + data_bytes) + b"WAVEfmt " +
+            struct.pack("<IHHIIHH", 16, 1, channels, rate, rate * block, block, 16) +
+            b"data" + struct.pack("<I", data_bytes))
+
+
+def repair(path: Path) -> int:
+    """Fix the RIFF and data sizes of a 16-bit WAV cut short by a crash; returns its sample frames."""
+    import struct
+
+    size = path.stat().st_size
+    with open(path, "r+b") as fh:
+        head = fh.read(44)
+        if len(head) < 44 or head[:4] != b"RIFF" or head[36:40] != b"data":
+            raise ValueError(f"{path}: not a WAV written by a2f's recorder")
+        channels = struct.unpack("<H", head[22:24])[0]
+        data = (size - 44) - (size - 44) % (2 * channels)
+        fh.seek(4)
+        fh.write(struct.pack("<I", 36 + data))
+        fh.seek(40)
+        fh.write(struct.pack("<I", data))
+        fh.truncate(44 + data)
+    return data // (2 * channels)

@@ -169,7 +169,10 @@ def build_parser() -> argparse.ArgumentParser:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--device", metavar="auto|ID", help="an attached OAK camera")
     src.add_argument("--replay", metavar="FIXTURE_DIR", help="a recorded take to replay through the capture pipeline")
-    p.add_argument("--out", required=True, help="the session folder to write")
+    src.add_argument("--recover", metavar="TAKE_DIR", help="finish a take whose capture was killed")
+    p.add_argument("--out", help="the session folder to write")
+    p.add_argument("--seconds", type=float, default=60.0, help="live capture length")
+    p.add_argument("--realtime", action="store_true", help="replay at the recorded pace, as a live capture runs")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
     p = sub.add_parser("preview", help="render a take as video: RGB, depth, curves, audio")

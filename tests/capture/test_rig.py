@@ -90,3 +90,50 @@ def test_preview_of_audio_only_take_is_a_clear_error(tmp_path):
     write_take(take, tmp_path)
     proc = a2f(tmp_path, "preview", str(tmp_path), "-o", str(tmp_path / "x.mp4"))
     assert proc.returncode == 2 and "no RGB-D recording" in proc.stderr and not (tmp_path / "x.mp4").exists()
+
+
+def _records(path):
+    from capture import journal
+
+    return sum(1 for _ in journal.read(path.parent.parent, path.stem)) if path.exists() else 0
+
+
+def test_capture_killed_mid_take_is_recoverable_losing_at_most_the_last_frame(recorded, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    take, fixture, _, _ = recorded
+    out = tmp_path / "take"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "capture", "--replay", str(fixture), "--out", str(out),
+                             "--realtime"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    depth_log = out / "journal" / "depth.bin"
+    deadline = time.monotonic() + 60
+    while not (depth_log.exists() and depth_log.stat().st_size > 60 * 38_000):
+        assert time.monotonic() < deadline and proc.poll() is None, "capture never got going"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert Session.read(out).state == "recording"
+    whole = (_records(out / "journal" / "rgb.bin"), _records(out / "journal" / "depth.bin"))
+    assert 60 <= min(whole) < len(take.frame_seq)
+    done = a2f(tmp_path, "capture", "--recover", str(out))
+    assert done.returncode == 0, done.stderr
+    session = Session.read(out)
+    assert session.state == "recovered" and session.counts.frames == whole[0]
+    rgb_fix, depth_fix = rig.read_frames(fixture)
+    rgb, depth = rig.read_frames(out, expected=whole[0]), None
+    _, depth = rig.read_frames(out, expected=whole[1])
+    rgb = rgb[0]
+    assert len(rgb) == whole[0] and len(depth) == whole[1]  # every whole journalled frame of each stream
+    for got, ref in ((rgb, rgb_fix), (depth, depth_fix)):
+        assert [f[0] for f in got] == [f[0] for f in ref[:len(got)]] and [f[1] for f in got] == [f[1] for f in ref[:len(got)]]
+        assert all(np.array_equal(a[2], b[2]) for a, b in zip(got, ref))
+    assert session.capture_end == pytest.approx(rgb[-1][1] + 1 / 30, abs=1e-5)
+    assert not (out / "journal").exists()
+    again = a2f(tmp_path, "capture", "--recover", str(out))
+    assert again.returncode == 2 and "nothing to recover" in again.stderr
