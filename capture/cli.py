@@ -113,7 +113,13 @@ def cmd_capture(args: argparse.Namespace) -> int:
     from .live import capture_live
 
     out.mkdir(parents=True, exist_ok=True)
-    session = capture_live(out, device, seconds=args.seconds)
+    try:
+        session = capture_live(out, device, seconds=args.seconds)
+    except RuntimeError as exc:
+        if not any(out.iterdir()):
+            out.rmdir()
+        raise UserError(f"{exc}" + (f"; what was recorded can be finished with: a2f capture --recover {out}"
+                                    if (out / "session.json").exists() else "")) from None
     print(f"captured {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
     return 0
 

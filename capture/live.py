@@ -49,6 +49,11 @@ def capture_live(folder: Path, device_info, seconds: float, fps: float = 30.0, s
     """Record `seconds` of RGB, aligned depth and host audio into `folder`, crash-safe like replay."""
     import depthai as dai
 
+    try:  # fail before anything is written when host audio cannot work
+        import sounddevice  # noqa: F401
+    except (ImportError, OSError) as exc:
+        raise RuntimeError(f"host audio needs the sounddevice package and PortAudio (apt install libportaudio2): {exc}") from None
+
     def clock() -> float:
         return dai.Clock.now().total_seconds()
 
