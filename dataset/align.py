@@ -1,0 +1,136 @@
+"""The `align` stage: blendshapes on an exact 30 FPS grid and audio at 44.1 kHz placed frame by frame."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from capture import channels as C
+from capture.session import Session
+
+from . import sync
+from .audio import read_mono, write_pcm16
+from .schema import ALIGNED, IMPORTED, N_CHANNELS, check, fixed_list
+
+AUDIO_CLOCK = "audio_clock.csv"
+
+
+@dataclass
+class AlignReport:
+    """What alignment found and did, per take."""
+
+    frames: int
+    valid_frames: int
+    masked_frames: int
+    interpolated_frames: int
+    dropped_camera_frames: int
+    grid_start: float
+    audio_first_sample_reported: float
+    audio_first_sample: float  # after correction
+    offset_s: float  # audio first sample minus first grid frame, after correction
+    residual_s: float  # what the mouth/energy check found beyond the reported stamp
+    corrected: bool
+    confidence_r: float
+    confidence_z: float
+    audio_rate_nominal: int
+    audio_rate_fitted: float
+    audio_drift_ppm: float
+    video_drift_ppm: float
+    clock_source: str
+
+
+@dataclass
+class AlignOptions:
+    """params.yaml `align:`."""
+
+    max_gap_frames: int = 3
+    mouth_lead_s: float = 0.012  # mouth-opening rate leads speech-energy onsets by this much; measured, see README
+    max_offset_s: float = 0.5
+    correct: bool = True
+    min_r: float = 0.2
+    min_z: float = 4.0
+
+
+def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table, np.ndarray, AlignReport]:
+    """The aligned frame table, 44.1 kHz audio (float32, len = frames x 1470) and the report."""
+    session = Session.read(raw)
+    path = imported / "blendshapes.parquet"
+    table = pq.read_table(path)
+    check(table, IMPORTED, str(path))
+    t = table.column("time").to_numpy()
+    values = np.asarray(table.column("values").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
+    mask = np.asarray(table.column("mask").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
+    tracking = table.column("tracking").to_numpy(zero_copy_only=False)
+    frames = table.column("frame").to_numpy()
+    period = sync.fit_frame_period(frames, t)
+    grid_t = sync.grid(t[0], t[-1])
+    g = sync.to_grid(t, values, tracking, grid_t, opts.max_gap_frames)
+    recorded = mask.any(axis=0)
+
+    audio, rate = read_mono(raw / session.audio.file)
+    a0_reported = float(session.audio.first_sample_time)
+    clock_file = raw / AUDIO_CLOCK
+    if clock_file.is_file():
+        stamps = np.loadtxt(clock_file, delimiter=",", skiprows=1, ndmin=2)
+        a0, rate_true = sync.fit_clock(stamps[:, 0], stamps[:, 1])
+        source = AUDIO_CLOCK
+    else:
+        a0, rate_true, source = a0_reported, float(rate), "session.json"
+    placed = sync.place_audio(audio, rate_true, a0, grid_t[0], len(grid_t))
+
+    names = C.names()
+    mouth_idx = [names.index(n) for n in sync.MOUTH if recorded[names.index(n)]]
+    est = sync.OffsetEstimate(0.0, 0.0, 0.0, False)
+    if mouth_idx:
+        mouth = g.values[:, mouth_idx].sum(axis=1)
+        est = sync.estimate_offset(placed, mouth, g.valid, opts.mouth_lead_s, opts.max_offset_s,
+                                   min_r=opts.min_r, min_z=opts.min_z)
+    corrected = bool(est.confident and opts.correct)
+    if corrected:
+        placed = sync.shift_samples(placed, -est.residual_s, len(placed))
+        a0 -= est.residual_s
+
+    k = len(grid_t)
+    out = pa.table(
+        {
+            "frame": pa.array(np.arange(k, dtype=np.int64)),
+            "time": pa.array(grid_t),
+            "values": fixed_list(g.values, N_CHANNELS, pa.float32()),
+            "mask": fixed_list(np.broadcast_to(recorded, (k, N_CHANNELS)), N_CHANNELS, pa.bool_()),
+            "valid": pa.array(g.valid),
+            "interpolated": pa.array(g.interpolated),
+        },
+        schema=ALIGNED,
+    )
+    seq_gaps = np.diff(frames)
+    report = AlignReport(
+        frames=k, valid_frames=int(g.valid.sum()), masked_frames=int((~g.valid).sum()),
+        interpolated_frames=int(g.interpolated.sum()),
+        dropped_camera_frames=int(session.counts.dropped_frames) if session.source != "add-take" else int((seq_gaps[seq_gaps > 1] - 1).sum()),
+        grid_start=float(grid_t[0]), audio_first_sample_reported=a0_reported, audio_first_sample=float(a0),
+        offset_s=float(a0 - grid_t[0]), residual_s=est.residual_s, corrected=corrected,
+        confidence_r=round(est.peak_r, 4), confidence_z=round(est.z_score, 2), audio_rate_nominal=int(rate),
+        audio_rate_fitted=float(rate_true), audio_drift_ppm=round((rate_true / rate - 1) * 1e6, 2),
+        video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source != "add-take" else 0.0,
+        clock_source=source,
+    )
+    return out, placed, report
+
+
+def run(params: dict, ctx) -> None:
+    """Pipeline stage: align one take (deps: its raw session folder and its imported table)."""
+    opts = AlignOptions(**(params.get("align") or {}))
+    raw, imported = ctx.deps[0], ctx.deps[1]
+    table, audio, report = align_take(raw, imported, opts)
+    out = ctx.outs[0]
+    pq.write_table(table, out / "frames.parquet", compression="zstd")
+    write_pcm16(out / "audio.wav", audio, sync.SAMPLE_RATE)
+    (out / "align_report.json").write_text(json.dumps(asdict(report), indent=2) + "\n", encoding="utf-8")
+    ctx.log.info("aligned %s: %d frames (%d masked), residual %.1f ms (%s), drift %.1f ppm", raw, report.frames,
+                 report.masked_frames, report.residual_s * 1000, "corrected" if report.corrected else "kept",
+                 report.audio_drift_ppm)
