@@ -33,7 +33,7 @@ def cmd_init(args: argparse.Namespace) -> int:
     target = Path(args.dir)
     if target.exists() and not target.is_dir():
         raise UserError(f"{target}: exists and is not a folder", code=2)
-    name = "pipelines.yaml"
+    name = "pipelines-nosim.yaml" if args.no_simulator else "pipelines.yaml"
     dest = target / "pipelines.yaml"
     if dest.exists() and not args.force:
         raise UserError(f"{dest}: already exists (use --force to overwrite)", code=2)
@@ -41,7 +41,10 @@ def cmd_init(args: argparse.Namespace) -> int:
     for src, dst in ((name, "pipelines.yaml"), ("params.yaml", "params.yaml"), ("gitignore", ".gitignore")):
         text = (TEMPLATES / src).read_text(encoding="utf-8")
         (target / dst).write_text(text, encoding="utf-8")
-    print(f"initialised workspace {target}; next: a2f -C {target} run")
+    if args.no_simulator:
+        (target / "raw").mkdir(exist_ok=True)
+    how = "add takes with a2f add-take, then" if args.no_simulator else "next:"
+    print(f"initialised workspace {target}; {how} a2f -C {target} run")
     return 0
 
 
@@ -124,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("init", help="write a new workspace")
     p.add_argument("dir")
     p.add_argument("--force", action="store_true", help="overwrite an existing pipelines.yaml")
+    p.add_argument("--no-simulator", action="store_true", help="no simulated capture: bring your own takes (add-take)")
     p.set_defaults(func=cmd_init)
 
     def run_flags(p: argparse.ArgumentParser) -> None:

@@ -13,3 +13,30 @@ stages:
     foreach: {param: capture.takes}
     deps: ["fixtures/${item}/"]
     outs: ["raw/${item}/"]
+  import:
+    desc: the take's solver export (Faceshift-style or Live Link Face CSV) as a canonical 51-channel table
+    call: dataset.importer:run
+    foreach: {glob: "raw/*/*/"}
+    deps: ["raw/${item}/"]
+    params: [import]
+    outs: ["imported/${item}/"]
+  align:
+    desc: blendshapes on an exact 30 FPS grid, audio at 44.1 kHz placed so frame k owns samples [1470k, 1470(k+1))
+    call: dataset.align:run
+    foreach: {glob: "raw/*/*/"}
+    deps: ["raw/${item}/", "imported/${item}/"]
+    params: [align]
+    outs: ["aligned/${item}/"]
+  features:
+    desc: MFCC + deltas per video frame beside the aligned targets, one take at a time
+    call: dataset.shard:run_features
+    foreach: {glob: "raw/*/*/"}
+    deps: ["raw/${item}/", "aligned/${item}/"]
+    params: [features]
+    outs: ["features/${item}/"]
+  shard:
+    desc: all takes as a Hive-partitioned Parquet dataset (subset=, split=) with manifest.json
+    call: dataset.shard:run_shards
+    deps: [features/]
+    params: [features, split]
+    outs: [shards/]

@@ -1,0 +1,112 @@
+"""MFCC features, one vectorised pass over a whole take: one feature frame per video frame.
+
+Definition (librosa's, checked against librosa in the tests): frame k is the Hann-windowed 2940
+samples [1470 (k-1), 1470 (k+1)) (two video frames, 2x overlap, as the paper describes), an n_fft-point
+power spectrum, a Slaney mel filterbank with Slaney area normalisation, dB (10 log10, floor 1e-10), an
+orthonormal DCT-II, then deltas and delta-deltas (Savitzky-Golay, width 9, as librosa.feature.delta).
+The paper's "K = 39 MFCCs" is read as 13 coefficients + deltas + delta-deltas (the usual 39); `n_mfcc`
+and `deltas` are params. librosa's default top_db=80 clipping is off (`top_db: null`): it depends on
+the loudest frame of the whole file, which a streaming model cannot know.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .sync import SAMPLE_RATE, SAMPLES_PER_FRAME
+
+
+@dataclass(frozen=True)
+class FeatureParams:
+    """params.yaml `features:`."""
+
+    n_mfcc: int = 13
+    deltas: int = 2  # 0: coefficients only; 1: + deltas; 2: + delta-deltas
+    n_mels: int = 40
+    n_fft: int = 4096
+    win_length: int = 2 * SAMPLES_PER_FRAME
+    hop_length: int = SAMPLES_PER_FRAME
+    fmin: float = 0.0
+    fmax: float | None = None
+    top_db: float | None = None
+    delta_width: int = 9
+    window_frames: int = 64  # the network's input: 64 feature frames, about 2.13 s centred on the frame
+
+    @property
+    def dim(self) -> int:
+        """Features per frame (39 by default)."""
+        return self.n_mfcc * (1 + self.deltas)
+
+
+def _hz_to_mel(f: np.ndarray) -> np.ndarray:
+    f = np.asarray(f, dtype=np.float64)
+    f_sp, min_log_hz = 200.0 / 3, 1000.0
+    min_log_mel, logstep = min_log_hz / f_sp, np.log(6.4) / 27.0
+    return np.where(f >= min_log_hz, min_log_mel + np.log(np.maximum(f, 1e-12) / min_log_hz) / logstep, f / f_sp)
+
+
+def _mel_to_hz(m: np.ndarray) -> np.ndarray:
+    m = np.asarray(m, dtype=np.float64)
+    f_sp, min_log_hz = 200.0 / 3, 1000.0
+    min_log_mel, logstep = min_log_hz / f_sp, np.log(6.4) / 27.0
+    return np.where(m >= min_log_mel, min_log_hz * np.exp(logstep * (m - min_log_mel)), f_sp * m)
+
+
+@lru_cache(maxsize=8)
+def mel_filterbank(sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float | None) -> np.ndarray:
+    """(n_mels, 1 + n_fft/2) Slaney-scale triangular filters with Slaney normalisation."""
+    fmax = sr / 2 if fmax is None else fmax
+    fft_f = np.fft.rfftfreq(n_fft, 1.0 / sr)
+    mel_f = _mel_to_hz(np.linspace(_hz_to_mel(fmin), _hz_to_mel(fmax), n_mels + 2))
+    fdiff = np.diff(mel_f)
+    ramps = mel_f[:, None] - fft_f[None, :]
+    lower = -ramps[:-2] / fdiff[:-1, None]
+    upper = ramps[2:] / fdiff[1:, None]
+    weights = np.maximum(0, np.minimum(lower, upper))
+    weights *= (2.0 / (mel_f[2:] - mel_f[:-2]))[:, None]
+    return weights
+
+
+@lru_cache(maxsize=8)
+def _window(win_length: int, n_fft: int) -> np.ndarray:
+    n = np.arange(win_length)
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * n / win_length)  # periodic Hann, as scipy's get_window
+    lpad = (n_fft - win_length) // 2
+    return np.pad(w, (lpad, n_fft - win_length - lpad))
+
+
+def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE,
+         dtype=np.float32) -> np.ndarray:
+    """(n_frames, p.dim) features of a whole take's 44.1 kHz mono audio (computed in float64)."""
+    from scipy.fft import dct
+    from scipy.signal import savgol_filter
+
+    y = np.asarray(audio, dtype=np.float64)
+    pad = p.n_fft // 2
+    yp = np.pad(y, (pad, pad + p.n_fft))
+    starts = np.arange(n_frames) * p.hop_length
+    frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[starts]
+    spec = np.fft.rfft(frames * _window(p.win_length, p.n_fft)[None, :], axis=1)
+    power = spec.real ** 2 + spec.imag ** 2
+    mel = power @ mel_filterbank(sr, p.n_fft, p.n_mels, p.fmin, p.fmax).T
+    db = 10.0 * np.log10(np.maximum(mel, 1e-10))
+    if p.top_db is not None:
+        db = np.maximum(db, db.max() - p.top_db)
+    coeffs = dct(db, type=2, norm="ortho", axis=1)[:, : p.n_mfcc]
+    parts = [coeffs]
+    for order in range(1, p.deltas + 1):
+        if n_frames >= p.delta_width:
+            parts.append(savgol_filter(coeffs, p.delta_width, polyorder=order, deriv=order, axis=0, mode="interp"))
+        else:
+            parts.append(np.zeros_like(coeffs))
+    return np.concatenate(parts, axis=1).astype(dtype)
+
+
+def windows(features: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
+    """(n_frames, window_frames, dim) zero-copy view: the window centred on each frame, edges padded by repetition."""
+    half = p.window_frames // 2
+    padded = np.pad(features, ((half, p.window_frames - half - 1), (0, 0)), mode="edge")
+    return np.lib.stride_tricks.sliding_window_view(padded, p.window_frames, axis=0).transpose(0, 2, 1)
