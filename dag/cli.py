@@ -179,6 +179,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="replay at the recorded pace, as a live capture runs")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
+    p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift...) with its audio as a take")
+    p.add_argument("--solver", required=True, metavar="FILE.csv")
+    p.add_argument("--audio", required=True, metavar="FILE.wav")
+    p.add_argument("--subset", required=True, help="data set, e.g. F1 (F*: lower face, M*: whole face)")
+    p.add_argument("--take", help="take name (default: from the solver file name)")
+    p.add_argument("--actor", default="external")
+    p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
+                   help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
+    p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
+
     p = sub.add_parser("preview", help="render a take as video: RGB, depth, curves, audio")
     p.add_argument("take", metavar="TAKE_DIR")
     p.add_argument("-o", required=True, metavar="OUT.mp4")

@@ -20,13 +20,22 @@ def _search_path(root: Path) -> list[Path]:
 
 
 def find_module(module: str, root: Path) -> Path | None:
-    """The source file of `module` in the workspace or on sys.path, found without importing it."""
+    """The source file of `module`: in the workspace or on sys.path without importing it, else through
+    the import system's finders (editable installs), which runs only its parent packages' __init__."""
     rel = Path(*module.split("."))
     for base in _search_path(root):
         for candidate in (base / rel.with_suffix(".py"), base / rel / "__init__.py"):
             if candidate.is_file():
                 return candidate
-    return None
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
 
 
 def _imports(path: Path, module: str) -> tuple[str, list[str]]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 
 SPLITS = ("train", "validation", "test")
+SMALL = 10
 
 
 def hash_unit(seed: int, take_id: str) -> float:
@@ -16,17 +17,20 @@ def hash_unit(seed: int, take_id: str) -> float:
 def assign(take_ids: list[str], seed: int, validation: float, test: float) -> dict[str, str]:
     """Split of each take of one subset.
 
-    By hash: test below `test`, validation below `test + validation`, train above. A subset of three or
-    more takes that the hash leaves without a test (or validation) take gives that role to its take
-    nearest the threshold, so that every such subset is scored; that one choice can move when takes
-    are added to a very small subset, never otherwise.
+    By hash: test below `test`, validation below `test + validation`, train above. A small subset (3 to 9
+    takes) that the hash leaves without one of the splits gives it the take nearest its interval from a
+    split that has several, so that every such subset trains, validates and is scored; that one choice
+    can move when takes are added to a small subset. From 10 takes on, a take's split never changes.
     """
     u = {t: hash_unit(seed, t) for t in take_ids}
-    out = {t: "test" if v < test else "validation" if v < test + validation else "train" for t, v in u.items()}
-    if len(take_ids) >= 3:
-        for role in ("test", "validation"):
-            if role not in out.values():
-                pool = [t for t in take_ids if out[t] == "train"]
-                if pool:
-                    out[min(pool, key=lambda t: u[t])] = role
+    bounds = {"test": (0.0, test), "validation": (test, test + validation), "train": (test + validation, 1.0)}
+    out = {t: next(r for r, (lo, hi) in bounds.items() if lo <= v < hi or (r == "train" and v >= lo)) for t, v in u.items()}
+    if 3 <= len(take_ids) < SMALL:
+        for role in ("test", "validation", "train"):
+            if role in out.values():
+                continue
+            lo, hi = bounds[role]
+            pool = [t for t in take_ids if list(out.values()).count(out[t]) > 1]
+            if pool:
+                out[min(pool, key=lambda t: min(abs(u[t] - lo), abs(u[t] - hi)))] = role
     return out

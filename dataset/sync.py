@@ -58,8 +58,8 @@ def to_grid(times: np.ndarray, values: np.ndarray, ok: np.ndarray, grid_t: np.nd
             fps: float = FPS) -> GridResult:
     """Linear interpolation of the rows marked `ok` onto `grid_t`; gaps over `max_gap_frames` are masked.
 
-    Sources faster than the grid (60 FPS Live Link) are first averaged over one grid period, so the
-    30 FPS curves are not aliased.
+    Sources faster than the grid (60 FPS Live Link) are first smoothed with a symmetric triangular
+    kernel one grid period wide each side, so the 30 FPS curves are not aliased and not shifted.
     """
     t = times[ok]
     v = values[ok].astype(np.float64)
@@ -70,9 +70,10 @@ def to_grid(times: np.ndarray, values: np.ndarray, ok: np.ndarray, grid_t: np.nd
     period = float(np.median(np.diff(times))) if len(times) > 1 else 1 / fps
     ratio = (1 / fps) / period
     if ratio > 1.5:
-        width = int(round(ratio))
-        kernel = np.ones(width) / width
-        v = np.stack([np.convolve(np.pad(v[:, j], (width // 2, width - 1 - width // 2), mode="edge"), kernel, "valid")
+        half = int(round(ratio)) - 1
+        kernel = np.r_[np.arange(1, half + 2), np.arange(half, 0, -1)].astype(np.float64)
+        kernel /= kernel.sum()
+        v = np.stack([np.convolve(np.pad(v[:, j], (half, half), mode="edge"), kernel, "valid")
                       for j in range(v.shape[1])], axis=1)
     right = np.searchsorted(t, grid_t, side="left")
     right = np.clip(right, 1, len(t) - 1)

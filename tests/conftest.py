@@ -23,7 +23,7 @@ def a2f(ws: Path, *args: str, check: bool = False, timeout: float = 300, env: di
     return proc
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def shared() -> Path:
     """The read-only shared/ folder beside the checkout; skips naming the path when absent."""
     if not SHARED.is_dir():

@@ -1,0 +1,119 @@
+"""The dataset stages in a real workspace: simulated takes and the real Live Link capture, to readable shards."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pandas as pd
+import pyarrow.dataset as ds
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from dataset.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
+from dataset.shard import MANIFEST
+from tests.conftest import a2f
+
+TAKES = "capture.takes=[F1/sim-000, F1/sim-001, F1/sim-002, M1/sim-000, M1/sim-001, M1/sim-002]"
+
+
+@pytest.fixture(scope="module")
+def ws(tmp_path_factory, shared):
+    root = tmp_path_factory.mktemp("dataset") / "ws"
+    a2f(root.parent, "init", str(root), check=True)
+    ll = shared / "data" / "livelink-neurosync"
+    a2f(root, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
+        "--take", "neurosync", check=True)
+    a2f(root, "run", "-j", "2", "--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none",
+        check=True, timeout=600)
+    return root
+
+
+SETS = ["--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none"]
+
+
+def test_every_take_becomes_rows_of_the_hive_dataset(ws):
+    manifest = json.loads((ws / "shards" / MANIFEST).read_text())
+    assert manifest["feature_dim"] == 39 and manifest["features"]["n_mfcc"] == 13
+    takes = sorted(t for sub in manifest["splits"].values() for lst in sub.values() for t in lst)
+    assert takes == ["F1/sim-000", "F1/sim-001", "F1/sim-002", "M1/sim-000", "M1/sim-001", "M1/sim-002", "M2/neurosync"]
+    assert {"train", "validation", "test"} == set(manifest["splits"]["F1"])  # 3 takes: every split gets one
+    for rel, info in manifest["files"].items():
+        path = ws / "shards" / rel
+        assert rel.startswith("subset=") and "/split=" in rel and path.name.startswith("part-0000")
+        assert hashlib.sha256(path.read_bytes()).hexdigest() == info["sha256"]
+
+
+def test_shards_read_with_pandas_and_pyarrow(ws):
+    frame = pd.read_parquet(ws / "shards")
+    table = ds.dataset(ws / "shards", format="parquet", partitioning="hive").to_table()
+    manifest = json.loads((ws / "shards" / MANIFEST).read_text())
+    total = sum(sum(v.values()) for v in manifest["rows"].values())
+    assert len(frame) == table.num_rows == total
+    assert len(frame["mfcc"].iloc[0]) == 39 and len(frame["blendshapes"].iloc[0]) == 51
+    assert set(frame["subset"].astype(str)) == {"F1", "M1", "M2"}
+
+
+def test_real_livelink_capture_goes_through_every_stage(ws):
+    report = json.loads((ws / "aligned" / "M2" / "neurosync" / "align_report.json").read_text())
+    assert report["frames"] == pytest.approx(20.3 * 30, abs=3)  # 60 FPS resampled to 30
+    assert report["clock_source"] == "session.json"
+    rows = pd.read_parquet(ws / "shards", filters=[("take", "==", "M2/neurosync")])
+    assert len(rows) == report["frames"] and rows["valid"].all()
+
+
+def test_new_take_is_processed_alone(ws, shared):
+    ll = shared / "data" / "livelink-neurosync"
+    a2f(ws, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
+        "--take", "again", check=True)
+    status = a2f(ws, "status", *SETS, check=True).stdout
+    stale = [line.split(":")[0] for line in status.splitlines() if ": " in line and "(maybe)" not in line]
+    assert sorted(stale) == ["align@M2/again", "features@M2/again", "import@M2/again"]
+
+
+def test_window_is_the_takes_own_frames_centred(ws):
+    takes = load_takes(ws / "shards", ["F1"])
+    data = FrameWindows(takes, only_valid=False)
+    t0, t1 = takes[0], takes[1]
+    w, target, _ = data[40]
+    assert torch.equal(w, torch.from_numpy(t0.features[8:72]))
+    assert torch.allclose(target, torch.from_numpy(t0.targets[40] / 100))
+    last = len(t0.valid) - 1
+    w_end, _, _ = data[last]
+    assert torch.equal(w_end[32:], torch.from_numpy(np.repeat(t0.features[-1:], 32, axis=0)))  # padded, not the next take
+    first_of_next, _, _ = data[len(t0.valid)]
+    assert torch.equal(first_of_next[:32], torch.from_numpy(np.repeat(t1.features[:1], 32, axis=0)))
+
+
+def test_batched_fetch_equals_item_fetch(ws):
+    data = FrameWindows(load_takes(ws / "shards", ["M1"]))
+    idx = [3, 99, 7, 250]
+    xb, yb, mb = data.__getitems__(idx)
+    for j, i in enumerate(idx):
+        x, y, m = data[i]
+        assert torch.equal(xb[j], x) and torch.equal(yb[j], y) and torch.equal(mb[j], m)
+    loader = DataLoader(data, batch_size=50, shuffle=True, collate_fn=collate_batch)
+    assert sum(len(b[0]) for b in loader) == len(data)
+
+
+def test_contiguous_runs_with_worker_processes(ws):
+    runs = ContiguousRuns(load_takes(ws / "shards", ["F1"]), run_length=16)
+    loader = DataLoader(runs, batch_size=4, num_workers=2)
+    batches = list(loader)
+    assert sum(b[0].shape[0] for b in batches) == len(runs.runs())
+    x, y, m, v = batches[0]
+    assert x.shape[1:] == (16, 64, 39) and y.shape[1:] == (16, 51)
+    assert torch.equal(x[0, 1, :-1], x[0, 0, 1:])  # adjacent frames: windows shifted by one
+
+
+def test_rejected_export_creates_no_take(ws, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("timestamp,frame,tracking,JawOpen\n0.0,0,1,10\n0.0,1,1,11\n")
+    wav = ws / "raw" / "M2" / "neurosync" / "audio.wav"
+    proc = a2f(ws, "add-take", "--solver", str(bad), "--audio", str(wav), "--subset", "M2", "--take", "bad")
+    assert proc.returncode == 2 and "line 3, column timestamp: duplicate time" in proc.stderr
+    assert not (ws / "raw" / "M2" / "bad").exists() and not list((ws / "raw" / "M2").glob(".*"))
+    escape = a2f(ws, "add-take", "--solver", str(bad), "--audio", str(wav), "--subset", "../x")
+    assert escape.returncode == 2 and "no path separators" in escape.stderr
