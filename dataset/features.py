@@ -87,11 +87,14 @@ def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), s
     y = np.asarray(audio, dtype=np.float64)
     pad = p.n_fft // 2
     yp = np.pad(y, (pad, pad + p.n_fft))
-    starts = np.arange(n_frames) * p.hop_length
-    frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[starts]
-    spec = np.fft.rfft(frames * _window(p.win_length, p.n_fft)[None, :], axis=1)
-    power = spec.real ** 2 + spec.imag ** 2
-    mel = power @ mel_filterbank(sr, p.n_fft, p.n_mels, p.fmin, p.fmax).T
+    frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[: n_frames * p.hop_length: p.hop_length]
+    window = _window(p.win_length, p.n_fft)
+    fb = mel_filterbank(sr, p.n_fft, p.n_mels, p.fmin, p.fmax).T
+    mel = np.empty((n_frames, p.n_mels))
+    block = 256  # frames per FFT batch: keeps the working set in cache instead of one take-sized array
+    for lo in range(0, n_frames, block):
+        spec = np.fft.rfft(frames[lo:lo + block] * window, axis=1)
+        mel[lo:lo + block] = (spec.real ** 2 + spec.imag ** 2) @ fb
     db = 10.0 * np.log10(np.maximum(mel, 1e-10))
     if p.top_db is not None:
         db = np.maximum(db, db.max() - p.top_db)

@@ -1,0 +1,49 @@
+"""import + align + features + shard wall time per hour of session, at paper scale (2 h), as a real-time factor.
+
+Usage: python bench/pipeline.py [--scale 1.0] [-j 2]
+Scale 1.0 is the paper's corpus: 15 min for each of F1-F4 and 30 min for each of M1-M2, in one-minute
+takes (audio and solver output only: video does not enter these stages). Capture is run first and not timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_MINUTES = {"F1": 15, "F2": 15, "F3": 15, "F4": 15, "M1": 30, "M2": 30}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Path(tmp) / "ws"
+        a2f = [sys.executable, "-m", "dag.cli", "-C", str(ws)]
+        subprocess.run([sys.executable, "-m", "dag.cli", "init", str(ws)], check=True, capture_output=True)
+        takes = [f"{s}/sim-{i:03d}" for s, m in PAPER_MINUTES.items() for i in range(max(1, round(m * args.scale)))]
+        sets = ["--set", f"capture.takes=[{', '.join(takes)}]", "--set", "capture.video=none"]
+        t0 = time.perf_counter()
+        subprocess.run([*a2f, "run", "capture", "-j", str(args.jobs), *sets], check=True, capture_output=True, cwd=REPO)
+        capture_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        proc = subprocess.run([*a2f, "run", "shard", "-j", str(args.jobs), *sets], check=True, capture_output=True,
+                              text=True, cwd=REPO)
+        wall = time.perf_counter() - t0
+        hours = len(takes) / 60
+        print(f"{len(takes)} one-minute takes ({hours:.2f} h of session), -j {args.jobs}")
+        print("\n".join(line for line in proc.stderr.splitlines() if re.match(r"^(stage|import|align|features|shard|total)\b", line)))
+        print(f"capture (simulate + replay, not counted): {capture_s:.1f} s")
+        print(f"import + align + features + shard: {wall:.1f} s = {wall / hours:.0f} s per hour of session, "
+              f"{hours * 3600 / wall:.0f}x real time")
+
+
+if __name__ == "__main__":
+    main()
