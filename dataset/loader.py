@@ -125,12 +125,17 @@ class ContiguousRuns(IterableDataset):
         self.shuffle = shuffle
         self.seed = seed
         self.epoch = 0
+        self.rank, self.world = 0, 1
         half = window // 2
         self.padded = [torch.from_numpy(np.pad(t.features, ((half, window - half - 1), (0, 0)), mode="edge")) for t in takes]
 
     def set_epoch(self, epoch: int) -> None:
         """Change the shuffle order."""
         self.epoch = epoch
+
+    def shard(self, rank: int, world: int) -> None:
+        """Serve only every `world`-th run from `rank` (distributed training; same count on every rank)."""
+        self.rank, self.world = rank, world
 
     def runs(self) -> list[tuple[int, int]]:
         """(take index, first frame) of every run, in this epoch's order."""
@@ -142,6 +147,9 @@ class ContiguousRuns(IterableDataset):
 
     def __iter__(self):
         runs = self.runs()
+        if self.world > 1:
+            per = len(runs) // self.world
+            runs = runs[self.rank::self.world][:per]
         info = get_worker_info()
         if info is not None:
             runs = runs[info.id::info.num_workers]

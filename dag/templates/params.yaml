@@ -1,13 +1,17 @@
 # Parameters read by the stages of pipelines.yaml (a stage reruns when a param it lists changes).
 capture:
   seed: 1
-  take_seconds: 60          # length of each simulated take
+  take_seconds: 45          # length of each simulated take
   video: rgbd               # rgbd: render and record RGB-D through depthai (~25 MB/min); none: audio + solver only
   faults:                   # rig faults, like a real rig's; `enabled: false` gives a perfect rig
     enabled: true
   # one item per simulated take: SUBSET/sim-NNN (F1-F4: female actor, lower face; M1-M2: male, full face)
-  takes: [F1/sim-000, F1/sim-001, F2/sim-000, F2/sim-001, F3/sim-000, F3/sim-001,
-          F4/sim-000, F4/sim-001, M1/sim-000, M1/sim-001, M2/sim-000, M2/sim-001]
+  # 4 takes per F set and 8 per M set (the paper's M scripts are twice as long), so that every set has
+  # train, validation and test takes
+  takes: [F1/sim-000, F1/sim-001, F1/sim-002, F1/sim-003, F2/sim-000, F2/sim-001, F2/sim-002, F2/sim-003,
+          F3/sim-000, F3/sim-001, F3/sim-002, F3/sim-003, F4/sim-000, F4/sim-001, F4/sim-002, F4/sim-003,
+          M1/sim-000, M1/sim-001, M1/sim-002, M1/sim-003, M1/sim-004, M1/sim-005, M1/sim-006, M1/sim-007,
+          M2/sim-000, M2/sim-001, M2/sim-002, M2/sim-003, M2/sim-004, M2/sim-005, M2/sim-006, M2/sim-007]
 import:
   clip_tolerance: 5.0       # values this far outside 0-100 are clipped (and counted); further is an error
   max_nan_fraction: 0.05    # rows with missing values are dropped up to this fraction of the file
@@ -25,3 +29,15 @@ split:
   seed: 0
   validation: 0.15
   test: 0.2
+train:
+  profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
+  # one item per model: ACTOR/MODEL with ACTOR F (trained on F1-F4) or M (M1-M2); for the paper profile use
+  # bilstm_attn_128, bilstm_attn_256, bilstm_attn_512 and lstm_256
+  models: [F/mean_pose, F/hmm, F/lstm_32, F/bilstm_attn_32, M/mean_pose, M/hmm, M/lstm_32, M/bilstm_attn_32]
+  profiles:
+    demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
+           hmm: {states: 12, components: 8, audio_features: 13}}
+    paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
+            hmm: {states: 24, components: 12, audio_features: 13}}
+evaluate:
+  preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)

@@ -40,3 +40,16 @@ stages:
     deps: [features/]
     params: [features, split]
     outs: [shards/]
+  train:
+    desc: one model per actor and kind (F trained on F1-F4, M on M1-M2), early-stopped on validation takes
+    call: training.stage:run
+    foreach: {param: train.models}
+    deps: [shards/]
+    params: [train.profile, train.profiles]
+    outs: ["models/${item}/"]
+  evaluate:
+    desc: held-out RMSE per set and model in Table 1's shape, plots, loss curves and a preview video
+    call: training.evaluate:run
+    deps: [models/, shards/, aligned/]
+    params: [evaluate]
+    outs: [reports/]

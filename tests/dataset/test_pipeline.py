@@ -26,7 +26,7 @@ def ws(tmp_path_factory, shared):
     ll = shared / "data" / "livelink-neurosync"
     a2f(root, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
         "--take", "neurosync", check=True)
-    a2f(root, "run", "-j", "2", "--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none",
+    a2f(root, "run", "shard", "-j", "2", "--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none",
         check=True, timeout=600)
     return root
 
@@ -68,7 +68,7 @@ def test_new_take_is_processed_alone(ws, shared):
     ll = shared / "data" / "livelink-neurosync"
     a2f(ws, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
         "--take", "again", check=True)
-    status = a2f(ws, "status", *SETS, check=True).stdout
+    status = a2f(ws, "status", "shard", *SETS, check=True).stdout
     stale = [line.split(":")[0] for line in status.splitlines() if ": " in line and "(maybe)" not in line]
     assert sorted(stale) == ["align@M2/again", "features@M2/again", "import@M2/again"]
 

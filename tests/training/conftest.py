@@ -1,0 +1,45 @@
+"""A tiny shard dataset written directly (speech-like features whose targets depend on them)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from dataset.schema import fixed_list, shard_schema
+
+
+def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2), ("validation", 1), ("test", 1)),
+                      frames=240, seed=0):
+    """shards/subset=S/split=P/part-00000.parquet with learnable targets, and its manifest."""
+    rng = np.random.default_rng(seed)
+    manifest = {"schema_version": 1, "feature_dim": 39, "features": {}, "splits": {}, "rows": {}, "files": {}}
+    for subset in subsets:
+        for split, count in takes_per_split:
+            tables = []
+            for i in range(count):
+                take = f"{subset}/{split}-{i}"
+                latent = np.cumsum(rng.normal(0, 0.3, (frames, 4)), axis=0)
+                feats = (latent @ rng.normal(0, 1, (4, 39)) + rng.normal(0, 0.1, (frames, 39))).astype(np.float32)
+                targets = (50 + 40 * np.tanh(latent @ rng.normal(0, 0.5, (4, 51)))).astype(np.float32)
+                mask = np.ones((frames, 51), bool)
+                mask[:, :19] = not subset.startswith("F")
+                tables.append(pa.table({
+                    "take": pa.array([take] * frames), "frame": pa.array(np.arange(frames)),
+                    "time": pa.array(np.arange(frames) / 30.0), "mfcc": fixed_list(feats, 39, pa.float32()),
+                    "blendshapes": fixed_list(targets, 51, pa.float32()), "mask": fixed_list(mask, 51, pa.bool_()),
+                    "valid": pa.array(np.ones(frames, bool))}, schema=shard_schema(39)))
+                manifest["splits"].setdefault(subset, {}).setdefault(split, []).append(take)
+            folder = root / f"subset={subset}" / f"split={split}"
+            folder.mkdir(parents=True)
+            pq.write_table(pa.concat_tables(tables).replace_schema_metadata(None), folder / "part-00000.parquet")
+    (root / "_manifest.json").write_text(json.dumps(manifest))
+    return root
+
+
+@pytest.fixture
+def tiny_shards(tmp_path):
+    return write_tiny_shards(tmp_path / "shards")

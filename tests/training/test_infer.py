@@ -1,0 +1,71 @@
+"""Inference from audio: formats, streaming equals offline, ONNX parity."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dataset.importer import read_export
+from tests.conftest import a2f
+from training.infer import Animator, Streamer, infer_offline, load_audio_44k
+
+LL = "data/livelink-neurosync/audio.wav"
+ARGS = ["--model", "bilstm_attn", "--hidden", "8", "--subsets", "F1,F2", "--epochs", "1", "--threads", "1",
+        "--max-runs", "4"]
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    from tests.training.conftest import write_tiny_shards
+
+    root = tmp_path_factory.mktemp("infer")
+    shards = write_tiny_shards(root / "shards")
+    a2f(root, "train", "--shards", str(shards), "--out", str(root / "m"), *ARGS, check=True, timeout=300)
+    return root / "m" / "best.pt"
+
+
+def test_infer_writes_importable_faceshift_and_livelink_csv(checkpoint, shared, tmp_path):
+    for fmt, fps in (("faceshift", 30), ("livelink", 60)):
+        out = tmp_path / f"anim-{fmt}.csv"
+        proc = a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(checkpoint), "-o", str(out), "--format", fmt)
+        assert proc.returncode == 0, proc.stderr
+        table, report = read_export(out)  # our own importer reads what we export
+        assert report.format == fmt and abs(report.fps_estimate - fps) < 0.5
+        assert table.num_rows == pytest.approx(20.38 * fps, abs=3)
+
+
+def test_infer_json(checkpoint, shared, tmp_path):
+    out = tmp_path / "anim.json"
+    a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(checkpoint), "-o", str(out), "--format", "json", check=True)
+    doc = json.loads(out.read_text())
+    assert doc["fps"] == 30 and len(doc["channels"]) == 51 and len(doc["frames"][0]) == 51
+
+
+def test_streaming_equals_offline(checkpoint, shared):
+    animator = Animator.load(checkpoint)
+    audio = load_audio_44k(shared / LL)
+    offline = infer_offline(animator, audio)
+    s = Streamer(animator)
+    chunk = 2205  # 50 ms
+    parts = [s.push(audio[i:i + chunk], final=i + chunk >= len(audio)) for i in range(0, len(audio), chunk)]
+    streamed = np.concatenate([p for p in parts if len(p)])
+    assert streamed.shape == offline.shape
+    assert np.abs(streamed - offline).max() < 1e-3  # 0-100 units
+    assert s.lookahead_frames / 30 == pytest.approx(1.2, abs=0.05)  # the window's 1.067 s of future + deltas
+
+
+def test_onnx_export_matches_pytorch(checkpoint, tmp_path):
+    pytest.importorskip("onnxruntime")
+    out = tmp_path / "model.onnx"
+    proc = a2f(tmp_path, "export", "--checkpoint", str(checkpoint), "-o", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 1000 and "matches PyTorch within" in proc.stdout
+
+
+def test_bad_checkpoint_is_one_line(tmp_path, shared):
+    bad = tmp_path / "x.pt"
+    bad.write_bytes(b"not a checkpoint")
+    proc = a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(bad), "-o", str(tmp_path / "o.csv"))
+    assert proc.returncode == 2 and "not a readable a2f checkpoint" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,0 +1,46 @@
+"""Loss values on hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from training.losses import masked_huber, smoothness, total_loss
+
+
+def test_huber_is_quadratic_below_delta_and_linear_above():
+    pred = torch.tensor([[0.5, 3.0]])
+    target = torch.tensor([[0.0, 0.0]])
+    mask = torch.tensor([[True, True]])
+    # 0.5 * 0.5^2 = 0.125 ; |3| - 0.5 = 2.5 ; mean over two channels = 1.3125
+    assert math.isclose(float(masked_huber(pred, target, mask)), 1.3125, rel_tol=1e-6)
+
+
+def test_masked_channels_are_ignored():
+    pred = torch.tensor([[0.2, 0.9, 0.4]])
+    target = torch.tensor([[0.0, 0.0, 0.4]])
+    mask = torch.tensor([[True, False, True]])
+    # only channels 0 and 2: (0.5 * 0.04 + 0) / 2 = 0.01; channel 1's large error does not count
+    assert math.isclose(float(masked_huber(pred, target, mask)), 0.01, rel_tol=1e-6)
+    pred2 = pred.clone()
+    pred2[0, 1] = -5.0
+    assert float(masked_huber(pred2, target, mask)) == float(masked_huber(pred, target, mask))
+
+
+def test_smoothness_is_cosine_distance_between_adjacent_frames():
+    # frames (1,0) -> (0,1) -> (0,1): distances 1 - 0 = 1 and 1 - 1 = 0: mean 0.5
+    pred = torch.tensor([[[1.0, 0.0], [0.0, 1.0], [0.0, 2.0]]])
+    assert math.isclose(float(smoothness(pred)), 0.5, rel_tol=1e-6)
+    still = torch.tensor([[[0.3, 0.4], [0.3, 0.4]]])
+    assert float(smoothness(still)) < 1e-6
+
+
+def test_total_loss_weights_the_smooth_term_and_skips_invalid_frames():
+    pred = torch.tensor([[[1.0, 0.0], [0.0, 1.0]]])
+    target = torch.tensor([[[1.0, 0.0], [9.0, 9.0]]])
+    mask = torch.ones(1, 2, 2, dtype=torch.bool)
+    valid = torch.tensor([[True, False]])  # the second frame's targets are not used
+    total, target_term, smooth_term = total_loss(pred, target, mask, valid, w2=0.25)
+    assert float(target_term) == 0.0 and math.isclose(float(smooth_term), 1.0, rel_tol=1e-6)
+    assert math.isclose(float(total), 0.25, rel_tol=1e-6)

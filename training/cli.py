@@ -1,0 +1,59 @@
+"""`a2f train`: train one network directly on a workspace's shards (resumable; DDP under torchrun)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train --model with --hidden on --subsets' train takes, early-stopped on their validation takes."""
+    from dag.errors import UserError
+    from dag.params import load_yaml
+    from dataset.loader import load_takes
+
+    from .checkpoint import CheckpointError
+    from .stage import profile
+    from .trainer import TrainConfig, train
+
+    root = Path(args.C).resolve()
+    shards = Path(args.shards) if args.shards else root / "shards"
+    if not (shards / "_manifest.json").is_file():
+        raise UserError(f"{shards}: no shard dataset (run `a2f run shard` first, or give --shards)", code=2)
+    subsets = [s.strip() for s in args.subsets.split(",") if s.strip()]
+    settings = {}
+    if (root / "params.yaml").is_file():
+        try:
+            settings = profile({"train": {**(load_yaml(root / "params.yaml").get("train") or {}),
+                                          **({"profile": args.profile} if args.profile else {})}})
+        except (ValueError, KeyError) as exc:
+            raise UserError(str(exc), code=2) from None
+    known = set(TrainConfig.__dataclass_fields__)
+    cfg = TrainConfig(**{k: v for k, v in settings.items() if k in known})
+    cfg.model, cfg.hidden = args.model, args.hidden
+    for key in ("epochs", "lr", "threads", "seed"):
+        if getattr(args, key) is not None:
+            setattr(cfg, key, getattr(args, key))
+    if args.max_runs is not None:
+        cfg.max_runs_per_epoch = args.max_runs
+    train_takes = load_takes(shards, subsets, "train")
+    val_takes = load_takes(shards, subsets, "validation")
+    if not train_takes:
+        raise UserError(f"{shards}: no training takes in {', '.join(subsets)}", code=2)
+    actor = "F" if all(s.startswith("F") for s in subsets) else "M" if all(s.startswith("M") for s in subsets) else "mixed"
+    out = Path(args.out) if args.out else root / "models" / actor / f"{args.model}_{args.hidden}"
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(e: dict) -> None:
+        if e["step"] == 1 or e["step"] % 50 == 0:
+            print(f"train {args.model}_{args.hidden} epoch {e['epoch']}/{e['epochs']} step {e['step']}/{e['steps']} "
+                  f"loss {e['loss']:.5f} {e['windows_per_s']:.0f} windows/s ETA {e['eta_s']:.0f}s", flush=True)
+
+    try:
+        summary = train(cfg, train_takes, val_takes, out, progress=progress, log=lambda s: print(s, flush=True))
+    except CheckpointError as exc:
+        raise UserError(str(exc), code=2) from None
+    (out / "summary.json").write_text(json.dumps({"model": args.model, "hidden": args.hidden, **summary}, indent=2) + "\n")
+    print(json.dumps(summary), flush=True)
+    return 0

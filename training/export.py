@@ -1,0 +1,71 @@
+"""`a2f export`: a bilstm_attn checkpoint as ONNX (normalisation folded in), checked against PyTorch with onnxruntime."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .infer import Animator
+
+
+class Exported(torch.nn.Module):
+    """Raw 64 x 39 MFCC windows in, 51 blendshapes (0-1, clamped) out."""
+
+    def __init__(self, animator: Animator) -> None:
+        super().__init__()
+        self.net = animator.net
+        self.register_buffer("mean", animator.mean.clone())
+        self.register_buffer("std", animator.std.clone())
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        """(batch, 64, 39) to (batch, 51)."""
+        return self.net((windows - self.mean) / self.std).clamp(0, 1)
+
+
+def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
+    """Write the ONNX file atomically and return the largest difference from PyTorch on random windows."""
+    import onnxruntime as ort
+
+    animator = Animator.load(checkpoint)
+    if animator.kind != "bilstm_attn":
+        raise ValueError(f"{checkpoint}: a {animator.kind} model; export takes bilstm_attn checkpoints")
+    module = Exported(animator).eval()
+    p = animator.params
+    sample = animator.mean + animator.std * torch.randn(8, p.window_frames, p.dim, generator=torch.Generator().manual_seed(0))
+    tmp = out.with_name(f".{out.name}.tmp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(module, (sample,), str(tmp), input_names=["windows"], output_names=["blendshapes"],
+                          dynamic_axes={"windows": {0: "batch"}, "blendshapes": {0: "batch"}}, opset_version=17,
+                          dynamo=False)
+    session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
+    worst = 0.0
+    for batch in (1, 8, 33):
+        x = animator.mean + animator.std * torch.randn(batch, p.window_frames, p.dim, generator=torch.Generator().manual_seed(batch))
+        with torch.no_grad():
+            ref = module(x).numpy()
+        got = session.run(None, {"windows": x.numpy().astype(np.float32)})[0]
+        worst = max(worst, float(np.abs(got - ref).max()))
+    if worst > tolerance:
+        tmp.unlink(missing_ok=True)
+        raise ValueError(f"{out}: ONNX output differs from PyTorch by {worst:.2e} (> {tolerance:g}); not written")
+    os.replace(tmp, out)
+    return worst
+
+
+def cmd_export(args) -> int:
+    """CLI entry of `a2f export`."""
+    from dag.errors import UserError
+
+    from .checkpoint import CheckpointError
+
+    try:
+        worst = export(Path(args.checkpoint), Path(args.o))
+    except (CheckpointError, ValueError) as exc:
+        raise UserError(str(exc), code=2) from None
+    print(f"wrote {args.o}; onnxruntime matches PyTorch within {worst:.1e}")
+    return 0

@@ -1,0 +1,37 @@
+"""Training losses: masked Huber on the targets plus a smoothness term between adjacent predicted frames."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def masked_huber(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
+    """Huber loss (delta 1, values on the 0-1 scale) averaged over recorded channels only."""
+    per = F.huber_loss(pred, target, reduction="none", delta=delta)
+    m = mask.to(per.dtype)
+    return (per * m).sum() / m.sum().clamp_min(1.0)
+
+
+def smoothness(pred: torch.Tensor, mask: torch.Tensor | None = None, eps: float = 1e-8) -> torch.Tensor:
+    """Mean cosine distance 1 - cos(y_t, y_t+1) between adjacent predicted frames of each run.
+
+    `pred` is (runs, frames, channels). The paper writes "cosine similarity" for this term, but a
+    similarity rewards change; the distance, which is what smooths, is what is minimised here.
+    Unrecorded channels (mask false) are left out of the vectors.
+    """
+    a, b = pred[:, :-1], pred[:, 1:]
+    if mask is not None:
+        m = (mask[:, :-1] & mask[:, 1:]).to(pred.dtype)
+        a, b = a * m, b * m
+    cos = F.cosine_similarity(a, b, dim=-1, eps=eps)
+    return (1.0 - cos).mean()
+
+
+def total_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, valid: torch.Tensor,
+               w2: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Huber on valid frames plus w2 x smoothness, for (runs, frames, 51) tensors; returns (total, target, smooth)."""
+    frame_mask = mask & valid[..., None]
+    target_term = masked_huber(pred, target, frame_mask)
+    smooth_term = smoothness(pred, mask) if pred.shape[1] > 1 else pred.new_zeros(())
+    return target_term + w2 * smooth_term, target_term, smooth_term

@@ -1,0 +1,175 @@
+"""Training one network for one actor: contiguous-run batches, Adam, early stopping, resumable checkpoints, DDP."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from dataset.loader import ContiguousRuns, FrameWindows, TakeArrays, collate_batch
+
+from . import checkpoint as ckpt
+from .losses import total_loss
+from .models.nets import build
+
+ACTORS = {"F": ("F1", "F2", "F3", "F4"), "M": ("M1", "M2")}
+
+
+@dataclass
+class TrainConfig:
+    """One training run (a profile in params.yaml, plus the model)."""
+
+    model: str = "bilstm_attn"
+    hidden: int = 256
+    epochs: int = 500
+    lr: float = 1e-5
+    batch_runs: int = 4  # runs per batch; batch_runs x run_length windows (paper: 100)
+    run_length: int = 25
+    w2: float = 0.1  # weight of the smoothness term
+    patience: int = 20  # epochs without validation improvement before stopping
+    seed: int = 0
+    threads: int = 2
+    max_runs_per_epoch: int = 0  # 0: all
+
+
+def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-feature mean and std over the training frames (stored in the checkpoint for inference)."""
+    x = np.concatenate([t.features for t in takes]).astype(np.float64)
+    return torch.tensor(x.mean(axis=0), dtype=torch.float32), torch.tensor(x.std(axis=0) + 1e-6, dtype=torch.float32)
+
+
+def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Tensor, std: torch.Tensor,
+                  batch: int = 512) -> list[np.ndarray]:
+    """(frames, 51) predictions on the 0-1 scale for every frame of each take."""
+    net.eval()
+    out = []
+    with torch.no_grad():
+        for t in takes:
+            ds = FrameWindows([t], only_valid=False)
+            preds = []
+            for lo in range(0, len(ds), batch):
+                x, _, _ = ds.__getitems__(list(range(lo, min(lo + batch, len(ds)))))
+                preds.append(net((x - mean) / std))
+            out.append(torch.cat(preds).numpy() if preds else np.zeros((0, 51), np.float32))
+    net.train()
+    return out
+
+
+def rmse(preds: list[np.ndarray], takes: list[TakeArrays], channels: np.ndarray | None = None) -> float:
+    """RMSE on the 0-1 scale over all valid frames and recorded channels (optionally only `channels`)."""
+    se = 0.0
+    n = 0
+    for p, t in zip(preds, takes):
+        m = t.mask & t.valid[:, None]
+        if channels is not None:
+            m = m & channels[None, :]
+        d = (p - t.targets / 100.0)[m]
+        se += float((d ** 2).sum())
+        n += int(m.sum())
+    return math.sqrt(se / n) if n else float("nan")
+
+
+def _dist() -> tuple[int, int]:
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        import torch.distributed as dist
+
+        if not dist.is_initialized():
+            dist.init_process_group("gloo")
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
+          progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
+          stop_after_epochs: int | None = None) -> dict:
+    """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
+
+    `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
+    resumes where it was and ends as an uninterrupted one would (CPU, same seed).
+    """
+    rank, world = _dist()
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
+    torch.use_deterministic_algorithms(True)
+    dim = train_takes[0].features.shape[1]
+    net = build(cfg.model, dim, cfg.hidden)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    mean, std = feature_stats(train_takes)
+    state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
+    last = out / "last.pt"
+    if last.is_file():
+        saved = ckpt.load(last)
+        if saved["config"] != asdict(cfg):
+            raise ckpt.CheckpointError(f"{last}: trained with other settings; remove it to start afresh")
+        net.load_state_dict(saved["model"])
+        opt.load_state_dict(saved["optimizer"])
+        torch.set_rng_state(saved["rng"])
+        state = {k: saved[k] for k in state}
+        log(f"resumed from {last} after epoch {state['epoch']}")
+    model = net
+    if world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(net)
+    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, seed=cfg.seed)
+    runs.shard(rank, world)
+    loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
+    recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
+    t_start = time.monotonic()
+    epochs_run = 0
+    while state["epoch"] < cfg.epochs:
+        epoch = state["epoch"]
+        runs.set_epoch(epoch)
+        losses = []
+        n_windows = 0
+        t0 = time.monotonic()
+        total_steps = (len(runs.runs()) // world + cfg.batch_runs - 1) // cfg.batch_runs
+        for step, (x, y, m, v) in enumerate(loader):
+            if cfg.max_runs_per_epoch and step * cfg.batch_runs >= cfg.max_runs_per_epoch:
+                break
+            b, r = x.shape[:2]
+            pred = model(((x - mean) / std).reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
+            loss, _, _ = total_loss(pred, y, m, v, cfg.w2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+            n_windows += b * r
+            if progress and step % 10 == 0:
+                rate = n_windows / max(time.monotonic() - t0, 1e-9)
+                left = (cfg.epochs - epoch - 1) * total_steps + (total_steps - step - 1)
+                progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": step + 1, "steps": total_steps,
+                          "loss": losses[-1], "windows_per_s": rate,
+                          "eta_s": left * cfg.batch_runs * cfg.run_length / max(rate, 1e-9)})
+        val = rmse(predict_takes(net, val_takes, mean, std), val_takes) if val_takes else float(np.mean(losses))
+        state["history"]["train"].append(float(np.mean(losses)) if losses else float("nan"))
+        state["history"]["val"].append(float(val))
+        state["epoch"] = epoch + 1
+        improved = val < state["best_val"]
+        if improved:
+            state["best_val"], state["best_epoch"] = float(val), epoch + 1
+        record = {"config": asdict(cfg), "kind": cfg.model, "model": net.state_dict(), "optimizer": opt.state_dict(),
+                  "rng": torch.get_rng_state(), "feat_mean": mean, "feat_std": std,
+                  "recorded": torch.from_numpy(recorded), **state}
+        if rank == 0:
+            ckpt.save(last, record)
+            if improved:
+                ckpt.save(out / "best.pt", record)
+        rate = n_windows / max(time.monotonic() - t0, 1e-9)
+        log(f"epoch {epoch + 1}/{cfg.epochs}: train loss {state['history']['train'][-1]:.5f}, val RMSE {val:.4f}"
+            f"{' (best)' if improved else ''}, {rate:.0f} windows/s")
+        epochs_run += 1
+        if epoch + 1 - max(state["best_epoch"], 0) >= cfg.patience:
+            log(f"early stop: no validation improvement for {cfg.patience} epochs")
+            break
+        if stop_after_epochs is not None and epochs_run >= stop_after_epochs:
+            break
+    import hashlib
+
+    digest = hashlib.sha256(b"".join(v.detach().numpy().tobytes() for v in net.state_dict().values())).hexdigest()[:16]
+    return {"best_val": state["best_val"], "best_epoch": state["best_epoch"], "epochs": state["epoch"],
+            "seconds": time.monotonic() - t_start, "rank": rank, "world": world, "weights_sha": digest}
