@@ -125,11 +125,12 @@ class Console:
             done, total, unit = info["done"], info.get("total"), info.get("unit", "it")
             elapsed = max(time.monotonic() - info["t0"], 1e-9)
             rate = done / elapsed
+            shown = f"{done:.0f}" if float(done).is_integer() else f"{done:.1f}"
             if total:
                 eta = (total - done) / rate if rate > 0 else 0.0
-                text += f" {done:g}/{total:g} {unit} ({100 * done / total:.0f}%) {rate:.1f} {unit}/s ETA {fmt_seconds(eta)}"
+                text += f" {shown}/{total:g} {unit} ({100 * done / total:.0f}%) {rate:.2f} {unit}/s ETA {fmt_seconds(eta)}"
             else:
-                text += f" {done:g} {unit} {rate:.1f} {unit}/s"
+                text += f" {shown} {unit} {rate:.1f} {unit}/s"
         return text
 
     def _draw(self) -> None:

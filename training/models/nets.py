@@ -1,0 +1,80 @@
+"""The paper's attention BiLSTM and the LSTM baseline (Fan et al.'s stacked BiLSTM, no attention)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+def gaussian_init(module: nn.Module, gain: float = 1.0) -> None:
+    """Gaussian initialisation, as the paper says; std 1/sqrt(fan_in) so that activations keep their scale."""
+    for name, p in module.named_parameters():
+        if p.dim() >= 2:
+            nn.init.normal_(p, 0.0, gain / math.sqrt(p.shape[1]))
+        elif "bias" in name:
+            nn.init.zeros_(p)
+        else:
+            nn.init.normal_(p, 0.0, gain / math.sqrt(p.shape[0]))
+
+
+class BiLSTMAttention(nn.Module):
+    """Two BiLSTM layers, attention over their outputs, two dense layers to 51 values (Tian et al. 2019).
+
+    alpha = softmax(w^T tanh(H) + b) over the window's time steps and y = H alpha^T (the paper writes
+    sigma for the non-linearity; tanh is the usual choice). The output network is linear: a basis layer,
+    then the weighted sum of the basis vectors.
+
+    Deviation: `b` is a learned bias per time step of the window (location-aware attention, as in the
+    paper's own reference [15], Chorowski et al.). With content scores alone (b = 0) the attention has no
+    way to find the window's centre in BiLSTM outputs that carry little position information, and on our
+    data the model stayed at the mean pose; `position_bias=False` gives the paper's exact form.
+    """
+
+    def __init__(self, n_features: int = 39, hidden: int = 256, n_basis: int = 128, n_out: int = 51,
+                 window: int = 64, position_bias: bool = True) -> None:
+        super().__init__()
+        self.lstm = nn.LSTM(n_features, hidden, num_layers=2, batch_first=True, bidirectional=True)
+        self.attn = nn.Linear(2 * hidden, 1, bias=False)  # w
+        self.basis = nn.Linear(2 * hidden, n_basis)
+        self.out = nn.Linear(n_basis, n_out)
+        gaussian_init(self)
+        self.position = None
+        if position_bias:  # start focused on the window's centre (a Gaussian of 4 frames); training widens it
+            t = torch.arange(window, dtype=torch.float32) - window // 2
+            self.position = nn.Parameter(-0.5 * (t / 4.0) ** 2)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(batch, 64, features) windows to (batch, 51) blendshapes on the 0-1 scale."""
+        h, _ = self.lstm(x)  # (B, T, 2H)
+        scores = self.attn(torch.tanh(h)).squeeze(-1)
+        if self.position is not None:
+            scores = scores + self.position[: h.shape[1]]
+        alpha = torch.softmax(scores, dim=1)  # (B, T)
+        y = torch.bmm(alpha.unsqueeze(1), h).squeeze(1)  # H alpha^T: (B, 2H)
+        return self.out(self.basis(y))
+
+
+class StackedBiLSTM(nn.Module):
+    """The LSTM baseline: the same windows through stacked BiLSTMs, regressing the centre frame's output."""
+
+    def __init__(self, n_features: int = 39, hidden: int = 256, n_out: int = 51, layers: int = 2) -> None:
+        super().__init__()
+        self.lstm = nn.LSTM(n_features, hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.head = nn.Linear(2 * hidden, n_out)
+        gaussian_init(self)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(batch, 64, features) to (batch, 51)."""
+        h, _ = self.lstm(x)
+        return self.head(h[:, x.shape[1] // 2])
+
+
+def build(kind: str, n_features: int, hidden: int) -> nn.Module:
+    """A network by model kind: 'bilstm_attn' or 'lstm'."""
+    if kind == "bilstm_attn":
+        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2))
+    if kind == "lstm":
+        return StackedBiLSTM(n_features, hidden)
+    raise ValueError(f"unknown network kind {kind!r}")
