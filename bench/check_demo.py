@@ -1,9 +1,8 @@
-"""The demo's checked output: every model must beat the mean pose, and ours is compared with the LSTM.
+"""The demo's checked output: Table 1's order on the mean column, ours < LSTM and HMM < mean pose.
 
 Usage: python bench/check_demo.py reports/rmse.json
-Exits 1 if the HMM or the attention BiLSTM does not beat the mean pose on the mean column (then it has
-learnt nothing). Table 1's ours < LSTM is printed per set, holding or not: on the simulated demo data it
-holds for most F sets and not for the M sets (see README), a fact to report, not to hide.
+Prints every set, and exits 1 when the order fails on the mean column. Per set it need not hold: on
+the simulated demo data ours wins most F sets and the LSTM the M sets by a hair (see README).
 """
 
 from __future__ import annotations
@@ -32,7 +31,7 @@ def main() -> int:
     print(f"check_demo: ours < lstm on {len(wins)} of {len(cols) - 1} sets ({', '.join(wins) or 'none'}); "
           f"mean column {best_ours:.4f} vs {models['lstm']['mean']:.4f}: "
           f"{'holds' if best_ours < models['lstm']['mean'] else 'does not hold'}")
-    return 0 if learnt else 1
+    return 0 if learnt and best_ours < models["lstm"]["mean"] else 1
 
 
 if __name__ == "__main__":

@@ -163,11 +163,13 @@ def plots(report: dict, kept: dict, models: Path, out: Path) -> list[Path]:
         t = np.arange(len(take.valid)) / 30
         for ax, ch in zip(axes, PLOT_CHANNELS):
             j = names.index(ch)
-            if take.mask[:, j].any():
-                ax.plot(t, take.targets[:, j] / 100, color="black", lw=1.5, label="truth")
+            ax.set_ylabel(ch, fontsize=8)
+            if not take.mask[:, j].any():
+                ax.text(0.5, 0.5, f"{ch} not recorded in {subset}", transform=ax.transAxes, ha="center", fontsize=9)
+                continue
+            ax.plot(t, take.targets[:, j] / 100, color="black", lw=1.5, label="truth")
             for k, p in info["preds"].items():
                 ax.plot(t, p[:, j], lw=0.9, label=label(k))
-            ax.set_ylabel(ch, fontsize=8)
         axes[0].legend(fontsize=7, ncol=4)
         axes[0].set_title(f"{take.take}: predicted vs true")
         axes[-1].set_xlabel("s")

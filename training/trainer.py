@@ -49,13 +49,14 @@ def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Ten
     """(frames, 51) predictions on the 0-1 scale for every frame of each take."""
     net.eval()
     out = []
+    dev = mean.device
     with torch.no_grad():
         for t in takes:
             ds = FrameWindows([t], only_valid=False)
             preds = []
             for lo in range(0, len(ds), batch):
                 x, _, _ = ds.__getitems__(list(range(lo, min(lo + batch, len(ds)))))
-                preds.append(net((x - mean) / std))
+                preds.append(net((x.to(dev) - mean) / std).cpu())
             out.append(torch.cat(preds).numpy() if preds else np.zeros((0, 51), np.float32))
     net.train()
     return out
@@ -80,9 +81,18 @@ def _dist() -> tuple[int, int]:
         import torch.distributed as dist
 
         if not dist.is_initialized():
-            dist.init_process_group("gloo")
+            dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
         return dist.get_rank(), dist.get_world_size()
     return 0, 1
+
+
+def device_for(rank: int) -> torch.device:
+    """CUDA (the rank's local GPU under torchrun) when present, else the CPU."""
+    if torch.cuda.is_available():
+        local = int(os.environ.get("LOCAL_RANK", rank)) % torch.cuda.device_count()
+        torch.cuda.set_device(local)
+        return torch.device("cuda", local)
+    return torch.device("cpu")
 
 
 def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
@@ -94,27 +104,32 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     resumes where it was and ends as an uninterrupted one would (CPU, same seed).
     """
     rank, world = _dist()
+    device = device_for(rank)
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
-    torch.use_deterministic_algorithms(True)
+    if device.type == "cpu":
+        torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
     net = build(cfg.model, dim, cfg.hidden)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     mean, std = feature_stats(train_takes)
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
     last = out / "last.pt"
-    if last.is_file():
-        saved = ckpt.load(last)
+    saved = ckpt.load(last) if last.is_file() else None
+    if saved is not None:
         if saved["config"] != asdict(cfg):
             raise ckpt.CheckpointError(f"{last}: trained with other settings; remove it to start afresh")
         net.load_state_dict(saved["model"])
+    net.to(device)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)  # made after the move, so its state lives on `device`
+    if saved is not None:
         opt.load_state_dict(saved["optimizer"])
         torch.set_rng_state(saved["rng"])
         state = {k: saved[k] for k in state}
         log(f"resumed from {last} after epoch {state['epoch']}")
     model = net
     if world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(net)
+        model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    mean_d, std_d = mean.to(device), std.to(device)
     runs = ContiguousRuns(train_takes, run_length=cfg.run_length, seed=cfg.seed)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
@@ -132,7 +147,8 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             if cfg.max_runs_per_epoch and step * cfg.batch_runs >= cfg.max_runs_per_epoch:
                 break
             b, r = x.shape[:2]
-            pred = model(((x - mean) / std).reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
+            x, y, m, v = x.to(device), y.to(device), m.to(device), v.to(device)
+            pred = model(((x - mean_d) / std_d).reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
             loss, _, _ = total_loss(pred, y, m, v, cfg.w2)
             opt.zero_grad()
             loss.backward()
@@ -145,14 +161,15 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
                 progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": step + 1, "steps": total_steps,
                           "loss": losses[-1], "windows_per_s": rate,
                           "eta_s": left * cfg.batch_runs * cfg.run_length / max(rate, 1e-9)})
-        val = rmse(predict_takes(net, val_takes, mean, std), val_takes) if val_takes else float(np.mean(losses))
+        val = rmse(predict_takes(net, val_takes, mean_d, std_d), val_takes) if val_takes else float(np.mean(losses))
         state["history"]["train"].append(float(np.mean(losses)) if losses else float("nan"))
         state["history"]["val"].append(float(val))
         state["epoch"] = epoch + 1
         improved = val < state["best_val"]
         if improved:
             state["best_val"], state["best_epoch"] = float(val), epoch + 1
-        record = {"config": asdict(cfg), "kind": cfg.model, "model": net.state_dict(), "optimizer": opt.state_dict(),
+        cpu_state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
+        record = {"config": asdict(cfg), "kind": cfg.model, "model": cpu_state, "optimizer": opt.state_dict(),
                   "rng": torch.get_rng_state(), "feat_mean": mean, "feat_std": std,
                   "recorded": torch.from_numpy(recorded), **state}
         if rank == 0:
@@ -170,6 +187,6 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             break
     import hashlib
 
-    digest = hashlib.sha256(b"".join(v.detach().numpy().tobytes() for v in net.state_dict().values())).hexdigest()[:16]
+    digest = hashlib.sha256(b"".join(v.detach().cpu().numpy().tobytes() for v in net.state_dict().values())).hexdigest()[:16]
     return {"best_val": state["best_val"], "best_epoch": state["best_epoch"], "epochs": state["epoch"],
             "seconds": time.monotonic() - t_start, "rank": rank, "world": world, "weights_sha": digest}
