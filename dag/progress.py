@@ -127,8 +127,9 @@ class Console:
             rate = done / elapsed
             shown = f"{done:.0f}" if float(done).is_integer() else f"{done:.1f}"
             if total:
-                eta = (total - done) / rate if rate > 0 else 0.0
-                text += f" {shown}/{total:g} {unit} ({100 * done / total:.0f}%) {rate:.2f} {unit}/s ETA {fmt_seconds(eta)}"
+                settled = elapsed > 2 and done > 0.01 * total  # a rate from the first instants is noise
+                eta = fmt_seconds((total - done) / rate) if settled and rate > 0 else "?"
+                text += f" {shown}/{total:g} {unit} ({100 * done / total:.0f}%) {rate:.2f} {unit}/s ETA {eta}"
             else:
                 text += f" {shown} {unit} {rate:.1f} {unit}/s"
         return text
