@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..channels import index_of
 
 # Target poses per viseme on the 0-100 Faceshift scale; unlisted channels are 0.
 VISEMES: dict[str, dict[str, float]] = {
