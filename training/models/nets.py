@@ -27,9 +27,10 @@ class BiLSTMAttention(nn.Module):
     then the weighted sum of the basis vectors.
 
     Deviation: `b` is a learned bias per time step of the window (location-aware attention, as in the
-    paper's own reference [15], Chorowski et al.). With content scores alone (b = 0) the attention has no
-    way to find the window's centre in BiLSTM outputs that carry little position information, and on our
-    data the model stayed at the mean pose; `position_bias=False` gives the paper's exact form.
+    paper's own reference [15], Chorowski et al.), initialised as a Gaussian of 4 frames around the
+    centre. With content scores alone (b = 0) the attention has no way to find the window's centre in
+    BiLSTM outputs that carry little position information, and on our data the model stayed at the mean
+    pose; `position_bias=False` gives the paper's exact form.
     """
 
     def __init__(self, n_features: int = 39, hidden: int = 256, n_basis: int = 128, n_out: int = 51,
