@@ -19,14 +19,21 @@ def _search_path(root: Path) -> list[Path]:
     return paths
 
 
+def _in(base: Path, module: str) -> Path | None:
+    rel = Path(*module.split("."))
+    for candidate in (base / rel.with_suffix(".py"), base / rel / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
 def find_module(module: str, root: Path) -> Path | None:
     """The source file of `module`: in the workspace or on sys.path without importing it, else through
     the import system's finders (editable installs), which runs only its parent packages' __init__."""
-    rel = Path(*module.split("."))
     for base in _search_path(root):
-        for candidate in (base / rel.with_suffix(".py"), base / rel / "__init__.py"):
-            if candidate.is_file():
-                return candidate
+        found = _in(base, module)
+        if found is not None:
+            return found
     import importlib.util
 
     try:
@@ -68,17 +75,31 @@ def _imports(path: Path, module: str) -> tuple[str, list[str]]:
     return digest, names
 
 
+_hashes: dict[tuple[str, str], tuple[str, dict[str, str]]] = {}
+
+
 def code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
-    """Hash of the module behind `call` plus every module of its top-level package it imports."""
+    """Hash of the module behind `call` plus every module of its top-level package it imports (memoised per process)."""
+    key = (call.split(":")[0], str(root))
+    if key not in _hashes:
+        _hashes[key] = _code_hash(call, root)
+    return _hashes[key]
+
+
+def _code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
     module = call.split(":")[0]
     top = module.split(".")[0]
+    entry = find_module(module, root)
+    if entry is None:
+        return "missing", {}
+    base = entry.parents[len(module.split(".")) - (0 if entry.name == "__init__.py" else 1)]
     seen: dict[str, tuple[Path, str]] = {}
     todo = [module]
     while todo:
         name = todo.pop()
         if name in seen:
             continue
-        path = find_module(name, root)
+        path = entry if name == module else _in(base, name)  # same package: beside the entry, never imported
         if path is None:
             continue
         digest, imported = _imports(path, name)
