@@ -49,10 +49,11 @@ def load_takes(root: Path, subsets: list[str] | None = None, split: str | None =
         return []
     table = table.sort_by([("take", "ascending"), ("frame", "ascending")])
     takes = table.column("take").to_numpy(zero_copy_only=False)
-    feats = np.asarray(table.column("mfcc").combine_chunks().flatten()).reshape(-1, dim)
-    targets = np.asarray(table.column("blendshapes").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
-    mask = np.asarray(table.column("mask").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
-    valid = table.column("valid").to_numpy(zero_copy_only=False)
+    # owned, writable copies: Arrow's buffers are read-only, and torch may not wrap those
+    feats = np.array(table.column("mfcc").combine_chunks().flatten(), dtype=np.float32).reshape(-1, dim)
+    targets = np.array(table.column("blendshapes").combine_chunks().flatten(), dtype=np.float32).reshape(-1, N_CHANNELS)
+    mask = np.array(table.column("mask").combine_chunks().flatten(), dtype=bool).reshape(-1, N_CHANNELS)
+    valid = np.array(table.column("valid").to_numpy(zero_copy_only=False), dtype=bool)
     subset = table.column("subset").to_numpy(zero_copy_only=False)
     bounds = np.flatnonzero(np.r_[True, takes[1:] != takes[:-1], True])
     out = []
