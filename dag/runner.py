@@ -133,12 +133,26 @@ def removed_items(pipeline: Pipeline, lock: Lockfile, name: str, items: list[Ite
     return sorted(k for k in lock.stages.get(name, {}) if k and k not in current)
 
 
-def status(root: Path, opts: Options) -> list[Verdict]:
-    """Stale items of the selected stages, with reasons, without running anything."""
+def judge(pipeline: Pipeline, item: Item, lock: Lockfile, cache: HashCache, force: bool) -> Verdict:
+    """An item's verdict now: its inputs and why it must rerun (no reasons: up to date)."""
+    parts = current_parts(pipeline, item, cache)
+    reasons = stale_reasons(item, lock.get(item.stage, item.key), parts, cache)
+    if force:
+        reasons = reasons or ["forced"]
+    return Verdict(item, reasons, parts)
+
+
+def plan(root: Path, opts: Options) -> tuple[Pipeline, G.Graph, dict[str, set[str]], list[str]]:
+    """The parsed pipeline, its graph, item targets and the selected stages in order."""
     pipeline = spec.load(root, opts.overrides)
     graph = G.build(pipeline)
     names, item_filter = resolve_targets(pipeline, opts.targets)
-    order = G.select(graph, names, opts.single, opts.downstream)
+    return pipeline, graph, item_filter, G.select(graph, names, opts.single, opts.downstream)
+
+
+def status(root: Path, opts: Options) -> list[Verdict]:
+    """Stale items of the selected stages, with reasons, without running anything."""
+    pipeline, graph, item_filter, order = plan(root, opts)
     lock = Lockfile(root)
     cache = HashCache(root)
     verdicts: list[Verdict] = []
@@ -152,15 +166,12 @@ def status(root: Path, opts: Options) -> list[Verdict]:
         for item in items:
             if name in item_filter and item.key not in item_filter[name]:
                 continue
-            parts = current_parts(pipeline, item, cache)
-            reasons = stale_reasons(item, lock.get(name, item.key), parts, cache)
-            if opts.force:
-                reasons = reasons or ["forced"]
-            if reasons:
-                verdicts.append(Verdict(item, reasons, parts))
+            verdict = judge(pipeline, item, lock, cache, opts.force)
+            if verdict.reasons:
+                verdicts.append(verdict)
                 changing.add(name)
             elif ups:
-                verdicts.append(Verdict(item, [f"upstream {', '.join(ups)} will rerun"], parts, maybe=True))
+                verdicts.append(Verdict(item, [f"upstream {', '.join(ups)} will rerun"], verdict.parts, maybe=True))
                 changing.add(name)
     cache.save()
     return verdicts
@@ -181,10 +192,7 @@ class Run:
         self.root = root
         self.opts = opts
         self.console = console
-        self.pipeline = spec.load(root, opts.overrides)
-        self.graph = G.build(self.pipeline)
-        names, self.item_filter = resolve_targets(self.pipeline, opts.targets)
-        self.order = G.select(self.graph, names, opts.single, opts.downstream)
+        self.pipeline, self.graph, self.item_filter, self.order = plan(root, opts)
         self.lock = Lockfile(root)
         self.cache = HashCache(root)
         self.state = {name: "waiting" for name in self.order}
@@ -243,15 +251,12 @@ class Run:
             if name in self.item_filter and item.key not in self.item_filter[name]:
                 continue
             try:
-                parts = current_parts(self.pipeline, item, self.cache)
+                verdict = judge(self.pipeline, item, self.lock, self.cache, self.opts.force)
             except UserError as exc:
                 self._fail_item(name, item.id, str(exc))
                 continue
-            reasons = stale_reasons(item, self.lock.get(name, item.key), parts, self.cache)
-            if self.opts.force:
-                reasons = reasons or ["forced"]
-            if reasons:
-                stale.append(Verdict(item, reasons, parts))
+            if verdict.reasons:
+                stale.append(verdict)
         self.console.stage_begin(name, len(stale), len(items), len(removed))
         if not stale:
             self._finish_stage(name)
