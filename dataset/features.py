@@ -108,8 +108,13 @@ def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), s
     return np.concatenate(parts, axis=1).astype(dtype)
 
 
+def pad_for_windows(features: np.ndarray, window: int = 64) -> np.ndarray:
+    """A take's features with its edge frames repeated, so that the window of frame k is rows [k, k + window)."""
+    half = window // 2
+    return np.pad(features, ((half, window - half - 1), (0, 0)), mode="edge")
+
+
 def windows(features: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
     """(n_frames, window_frames, dim) zero-copy view: the window centred on each frame, edges padded by repetition."""
-    half = p.window_frames // 2
-    padded = np.pad(features, ((half, p.window_frames - half - 1), (0, 0)), mode="edge")
+    padded = pad_for_windows(features, p.window_frames)
     return np.lib.stride_tricks.sliding_window_view(padded, p.window_frames, axis=0).transpose(0, 2, 1)

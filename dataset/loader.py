@@ -17,6 +17,7 @@ import pyarrow.dataset as ds
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
+from .features import pad_for_windows
 from .schema import N_CHANNELS
 from .shard import MANIFEST
 
@@ -67,12 +68,11 @@ class FrameWindows(Dataset):
 
     def __init__(self, takes: list[TakeArrays], window: int = 64, only_valid: bool = True) -> None:
         self.window = window
-        half = window // 2
         dim = takes[0].features.shape[1] if takes else 0
         padded, starts, rows = [], [], []
         offset = row0 = 0
         for t in takes:
-            padded.append(np.pad(t.features, ((half, window - half - 1), (0, 0)), mode="edge"))
+            padded.append(pad_for_windows(t.features, window))
             idx = np.flatnonzero(t.valid) if only_valid else np.arange(len(t.valid))
             starts.append(offset + idx)  # window of frame k starts at k in the take's padded block
             rows.append(row0 + idx)
@@ -127,8 +127,7 @@ class ContiguousRuns(IterableDataset):
         self.seed = seed
         self.epoch = 0
         self.rank, self.world = 0, 1
-        half = window // 2
-        self.padded = [torch.from_numpy(np.pad(t.features, ((half, window - half - 1), (0, 0)), mode="edge")) for t in takes]
+        self.padded = [torch.from_numpy(pad_for_windows(t.features, window)) for t in takes]
 
     def set_epoch(self, epoch: int) -> None:
         """Change the shuffle order."""

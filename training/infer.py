@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from capture import channels as C
-from dataset.features import FeatureParams, mfcc
+from dataset.features import FeatureParams, mfcc, pad_for_windows
 from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
@@ -39,8 +39,7 @@ class Animator:
 
     def frames_from_features(self, feats: np.ndarray, batch: int = 512) -> np.ndarray:
         """(n, 51) values 0-100 for per-frame features (n, dim), windows edge-padded."""
-        half = self.params.window_frames // 2
-        padded = torch.from_numpy(np.pad(feats, ((half, self.params.window_frames - half - 1), (0, 0)), mode="edge"))
+        padded = torch.from_numpy(pad_for_windows(feats, self.params.window_frames))
         windows = padded.unfold(0, self.params.window_frames, 1).transpose(1, 2)
         out = []
         with torch.no_grad():
