@@ -49,13 +49,10 @@ def predictor(model_dir: Path) -> Callable[[list[TakeArrays]], list[np.ndarray]]
 
         model = HMMBaseline.load(model_dir / "hmm.npz")
         return lambda takes: [np.clip(model.predict(t.features[:, : model.n_audio]), 0, 1) for t in takes]
-    from . import checkpoint as ckpt
-    from .models.nets import build
+    from .infer import Animator
 
-    state = ckpt.load(model_dir / "best.pt")
-    net = build(state["kind"], int(state["feat_mean"].shape[0]), int(state["config"]["hidden"]))
-    net.load_state_dict(state["model"])
-    return lambda takes: [np.clip(p, 0, 1) for p in predict_takes(net, takes, state["feat_mean"], state["feat_std"])]
+    a = Animator.load(model_dir / "best.pt")
+    return lambda takes: [np.clip(p, 0, 1) for p in predict_takes(a.net, takes, a.mean, a.std)]
 
 
 def scored_channels(subset: str) -> np.ndarray:
