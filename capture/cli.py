@@ -130,6 +130,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
 
     from .preview import render_preview
     from .session import SessionError
+    from .wav import AudioError
 
     folder, out = Path(args.take), Path(args.o)
     if not folder.is_dir():
@@ -137,7 +138,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     try:
         n = render_preview(folder, tmp)
-    except SessionError as exc:
+    except (SessionError, AudioError) as exc:
         tmp.unlink(missing_ok=True)
         raise UserError(str(exc), code=2) from None
     except BaseException:

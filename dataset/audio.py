@@ -6,24 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
+from capture.wav import AudioError, read
 
-class AudioError(ValueError):
-    """An unreadable audio file; the message names it."""
-
-    user_facing = True
+__all__ = ["AudioError", "read_mono", "write_pcm16"]
 
 
 def read_mono(path: Path) -> tuple[np.ndarray, int]:
     """float32 mono samples (channels averaged) and the sample rate."""
-    import soundfile as sf
-
-    try:
-        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
-    except (RuntimeError, sf.LibsndfileError) as exc:
-        raise AudioError(f"{path}: not a readable audio file ({exc})") from None
-    if len(data) == 0:
-        raise AudioError(f"{path}: no audio samples")
-    return data.mean(axis=1), int(rate)
+    data, rate = read(path)
+    return data.mean(axis=1), rate
 
 
 def write_pcm16(path: Path, audio: np.ndarray, rate: int) -> None:
