@@ -45,7 +45,7 @@ def _audio_stream(folder: Path, clock):
 
 
 def capture_live(folder: Path, device_info, seconds: float, fps: float = 30.0, subset: str = "F1",
-                 actor: str = "actor", script: str = "") -> Session:
+                 actor: str = "actor", script: str = "", face_region: str = "full") -> Session:
     """Record `seconds` of RGB, aligned depth and host audio into `folder`, crash-safe like replay."""
     import depthai as dai
 
@@ -58,7 +58,7 @@ def capture_live(folder: Path, device_info, seconds: float, fps: float = 30.0, s
         return dai.Clock.now().total_seconds()
 
     session = Session(take_id=folder.name, subset=subset, actor_id=actor, script=script,
-                      face_region="lower" if subset.startswith("F") else "full", fps=fps,
+                      face_region=face_region, fps=fps,
                       camera={"model": device_info.name, "serial": device_info.getDeviceId()},
                       audio=AudioInfo("audio.wav", AUDIO_RATE, 1, 0.0, 0), source="capture", state="recording",
                       video={"rgb": rig.RGB_VIDEO, "rgb_meta": rig.RGB_META, "depth": rig.DEPTH_FILE})

@@ -7,8 +7,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-SCHEMA_VERSION = 1
-SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")
+SCHEMA_VERSION = 2  # 2: rig and split fields (version 1 records read as faceshift51, split unpinned)
+SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the subsets the synthetic performer can play
+SPLITS = ("train", "validation", "test")
 
 
 class SessionError(ValueError):
@@ -26,6 +27,7 @@ class AudioInfo:
     channels: int = 1
     first_sample_time: float = 0.0  # capture clock, seconds, as the host measured it
     xruns: int = 0
+    locked: bool = False  # the export's frames are counted from this audio's first sample: checked, never shifted
 
 
 @dataclass
@@ -45,7 +47,9 @@ class Session:
     subset: str
     actor_id: str
     script: str
-    face_region: str  # "lower" | "full"
+    face_region: str  # "lower" | "upper" | "full": which of the rig's channels the take records
+    rig: str = "faceshift51"  # a built-in rig, or the one in the take's rig.json
+    split: str | None = None  # pinned split (train | validation | test); None: assigned when sharded
     fps: float = 30.0
     camera: dict[str, Any] = field(default_factory=lambda: {"model": "unknown", "serial": ""})
     calibration: dict[str, Any] | None = None
@@ -86,7 +90,9 @@ class Session:
         if not isinstance(doc, dict):
             raise SessionError(f"{path}: expected a JSON object")
         version = doc.get("schema_version")
-        if version != SCHEMA_VERSION:
+        if version == 1:
+            doc["schema_version"] = SCHEMA_VERSION
+        elif version != SCHEMA_VERSION:
             raise SessionError(f"{path}: field schema_version: {version!r} is not supported (expected {SCHEMA_VERSION})")
         try:
             audio = AudioInfo(**doc.pop("audio", {}))
@@ -94,8 +100,13 @@ class Session:
             session = cls(audio=audio, counts=counts, **doc)
         except TypeError as exc:
             raise SessionError(f"{path}: {exc}") from None
-        if session.face_region not in ("lower", "full"):
-            raise SessionError(f"{path}: field face_region: {session.face_region!r} is not 'lower' or 'full'")
+        if session.face_region not in ("lower", "upper", "full"):
+            raise SessionError(f"{path}: field face_region: {session.face_region!r} is not 'lower', 'upper' or 'full'")
+        if session.split is not None and session.split not in SPLITS:
+            raise SessionError(f"{path}: field split: {session.split!r} is not one of {', '.join(SPLITS)}")
+        for name, value in (("solver", session.solver), ("audio.file", session.audio.file)):
+            if not isinstance(value, str) or not value or "/" in value or "\\" in value or value in (".", ".."):
+                raise SessionError(f"{path}: field {name}: {value!r} must name a file inside the take folder")
         if not session.fps or session.fps <= 0:
             raise SessionError(f"{path}: field fps: must be positive")
         return session

@@ -179,12 +179,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="replay at the recorded pace, as a live capture runs")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
-    p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift...) with its audio as a take")
-    p.add_argument("--solver", required=True, metavar="FILE.csv")
+    p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift, names + matrix...) with its audio as a take")
+    p.add_argument("--solver", required=True, metavar="FILE", help="CSV (Faceshift-style, Live Link Face, or rig names as header), .npy or .npz")
     p.add_argument("--audio", required=True, metavar="FILE.wav")
-    p.add_argument("--subset", required=True, help="data set, e.g. F1 (F*: lower face, M*: whole face)")
+    p.add_argument("--subset", required=True, help="data set (declared in the catalog, or registered now)")
     p.add_argument("--take", help="take name (default: from the solver file name)")
-    p.add_argument("--actor", default="external")
+    p.add_argument("--actor", help="whose face (default: the subset's actor, or the subset's name for a new subset)")
+    p.add_argument("--rig", help="rig name: faceshift51, arkit52, one in the catalog, or a new one with --channel-names")
+    p.add_argument("--channel-names", metavar="FILE", help="the rig's channel names: names .npy, text (one a line), JSON list or CSV header")
+    p.add_argument("--mouth", metavar="A,B", help="a new rig's channels that open the mouth (for the audio sync check)")
+    p.add_argument("--face-region", choices=["full", "lower", "upper"], help="which channels a new subset records")
+    p.add_argument("--fps", type=float, help="frame rate of an export without timestamps (frame k covers [k/fps, (k+1)/fps) from the audio's start)")
+    p.add_argument("--split", choices=["train", "validation", "test"], help="pin the take's split (default: drawn once, then kept)")
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
     p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
@@ -207,7 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("audio", metavar="AUDIO")
     p.add_argument("--checkpoint", required=True, metavar="CKPT")
     p.add_argument("-o", required=True, metavar="OUT")
-    p.add_argument("--format", choices=["faceshift", "livelink", "json"], default="faceshift")
+    p.add_argument("--format", choices=["faceshift", "livelink", "csv", "json"], default="faceshift",
+                   help="faceshift: Faceshift-style CSV with the rig's names (0-100); livelink: Live Link Face CSV (ARKit rigs); "
+                        "csv: the rig's names as header, its own scale; json")
     p.add_argument("--stream", action="store_true", help="chunks in, frames out, as live audio would arrive")
     p.add_argument("--chunk-ms", type=float, default=100.0)
     p.set_defaults(func=_plugin("training.infer", "cmd_infer"))

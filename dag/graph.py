@@ -141,7 +141,8 @@ def render_text(pipeline: Pipeline, graph: Graph) -> str:
         fan = ""
         if stage.foreach:
             fan = {"list": f" [foreach {len(stage.foreach.values)}]", "param": f" [foreach param {stage.foreach.pattern}]",
-                   "glob": f" [foreach glob {stage.foreach.pattern}]"}[stage.foreach.kind]
+                   "glob": f" [foreach glob {stage.foreach.pattern}]",
+                   "call": f" [foreach call {stage.foreach.pattern}]"}[stage.foreach.kind]
         needs = ", ".join(sorted(graph.upstream[name])) or "-"
         lines.append(f"{name}{fan}  <- {needs}")
     return "\n".join(lines)

@@ -28,7 +28,7 @@ _CALL = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 class Foreach:
     """How a stage fans out: a static list, a glob over the workspace, or a list-valued param."""
 
-    kind: str  # "list" | "glob" | "param"
+    kind: str  # "list" | "glob" | "param" | "call" (a function of params and workspace, asked when the stage starts)
     values: tuple[str, ...] = ()
     pattern: str = ""
 
@@ -158,7 +158,11 @@ def _parse_foreach(stage: str, raw: Any, params: dict[str, Any]) -> Foreach:
             if not isinstance(value, list) or not all(isinstance(v, (str, int)) for v in value):
                 raise _err(stage, "foreach.param", f"param '{arg}' must be a list of strings")
             return Foreach("param", values=tuple(str(v) for v in value), pattern=arg)
-    raise _err(stage, "foreach", "expected a list, {glob: PATTERN} or {param: KEY}")
+        if kind == "call" and isinstance(arg, str):
+            if not _CALL.match(arg):
+                raise _err(stage, "foreach.call", f"expected 'package.module:function', got {arg!r}")
+            return Foreach("call", pattern=arg)
+    raise _err(stage, "foreach", "expected a list, {glob: PATTERN}, {param: KEY} or {call: module:function}")
 
 
 def parse_stage(name: str, body: Any, params: dict[str, Any]) -> StageDef:
@@ -293,6 +297,22 @@ def glob_items(root: Path, pattern: str) -> list[str]:
     return sorted(items)
 
 
+def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
+    """Items of a `{call: module:function}` foreach: function(params, workspace) -> list of item strings."""
+    import importlib
+
+    module, func = stage.foreach.pattern.split(":")
+    try:
+        keys = getattr(importlib.import_module(module), func)(pipeline.params, pipeline.root)
+    except (ImportError, AttributeError) as exc:
+        raise _err(stage.name, "foreach.call", f"cannot use {stage.foreach.pattern}: {exc}") from None
+    except ValueError as exc:
+        raise SpecError(str(exc)) from None
+    if not isinstance(keys, list) or not all(isinstance(k, str) and k for k in keys) or len(set(keys)) != len(keys):
+        raise _err(stage.name, "foreach.call", f"{stage.foreach.pattern} must return a list of distinct strings")
+    return keys
+
+
 def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
     """The concrete items of a stage now (a glob foreach reads the workspace)."""
     if stage.foreach is None:
@@ -300,6 +320,8 @@ def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
                      stage.deps, stage.outs, stage.params)]
     if stage.foreach.kind == "glob":
         keys = glob_items(pipeline.root, stage.foreach.pattern)
+    elif stage.foreach.kind == "call":
+        keys = call_items(pipeline, stage)
     else:
         keys = list(stage.foreach.values)
     items = []

@@ -1,4 +1,4 @@
-"""The `align` stage: blendshapes on an exact 30 FPS grid and audio at 44.1 kHz placed frame by frame."""
+"""The `align` stage: a rig's curves on an exact 30 FPS grid and audio at 44.1 kHz placed frame by frame."""
 
 from __future__ import annotations
 
@@ -10,12 +10,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from capture import channels as C
 from capture.session import Session
 
 from . import sync
 from .audio import read_mono, write_pcm16
-from .schema import ALIGNED, IMPORTED, N_CHANNELS, check, fixed_list
+from .schema import IMPORTED, aligned_schema, check, fixed_list, matrix, rig_of
 
 AUDIO_CLOCK = "audio_clock.csv"
 
@@ -42,6 +41,7 @@ class AlignReport:
     audio_drift_ppm: float
     video_drift_ppm: float
     clock_source: str
+    mouth_channels: list[str]  # the rig's mouth-opening channels the offset check used (none: not checked)
 
 
 @dataclass
@@ -62,9 +62,10 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
     path = imported / "blendshapes.parquet"
     table = pq.read_table(path)
     check(table, IMPORTED, str(path))
+    rig = rig_of(table, str(path))
     t = table.column("time").to_numpy()
-    values = np.asarray(table.column("values").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
-    mask = np.asarray(table.column("mask").combine_chunks().flatten()).reshape(-1, N_CHANNELS)
+    values = matrix(table.column("values"), rig.width, np.float32)
+    mask = matrix(table.column("mask"), rig.width, bool)
     tracking = table.column("tracking").to_numpy(zero_copy_only=False)
     frames = table.column("frame").to_numpy()
     period = sync.fit_frame_period(frames, t)
@@ -80,17 +81,17 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         a0, rate_true = sync.fit_clock(stamps[:, 0], stamps[:, 1])
         source = AUDIO_CLOCK
     else:
-        a0, rate_true, source = a0_reported, float(rate), "session.json"
+        a0, rate_true = a0_reported, float(rate)
+        source = "export (frames counted from the audio's first sample)" if session.audio.locked else "session.json"
     placed = sync.place_audio(audio, rate_true, a0, grid_t[0], len(grid_t))
 
-    names = C.names()
-    mouth_idx = [names.index(n) for n in sync.MOUTH if recorded[names.index(n)]]
+    mouth_idx = [i for i in rig.mouth_indices() if recorded[i]]
     est = sync.OffsetEstimate(0.0, 0.0, 0.0, False)
     if mouth_idx:
         mouth = g.values[:, mouth_idx].sum(axis=1)
         est = sync.estimate_offset(placed, mouth, g.valid, opts.mouth_lead_s, opts.max_offset_s,
                                    min_r=opts.min_r, min_z=opts.min_z)
-    corrected = bool(est.confident and opts.correct)
+    corrected = bool(est.confident and opts.correct and not session.audio.locked)
     if corrected:
         placed = sync.shift_samples(placed, -est.residual_s, len(placed))
         a0 -= est.residual_s
@@ -100,12 +101,12 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         {
             "frame": pa.array(np.arange(k, dtype=np.int64)),
             "time": pa.array(grid_t),
-            "values": fixed_list(g.values, N_CHANNELS, pa.float32()),
-            "mask": fixed_list(np.broadcast_to(recorded, (k, N_CHANNELS)), N_CHANNELS, pa.bool_()),
+            "values": fixed_list(g.values, rig.width, pa.float32()),
+            "mask": fixed_list(np.broadcast_to(recorded, (k, rig.width)), rig.width, pa.bool_()),
             "valid": pa.array(g.valid),
             "interpolated": pa.array(g.interpolated),
         },
-        schema=ALIGNED,
+        schema=aligned_schema(rig),
     )
     seq_gaps = np.diff(frames)
     report = AlignReport(
@@ -117,7 +118,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         confidence_r=round(est.peak_r, 4), confidence_z=round(est.z_score, 2), audio_rate_nominal=int(rate),
         audio_rate_fitted=float(rate_true), audio_drift_ppm=round((rate_true / rate - 1) * 1e6, 2),
         video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source != "add-take" else 0.0,
-        clock_source=source,
+        clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
     )
     return out, placed, report
 

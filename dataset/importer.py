@@ -1,4 +1,4 @@
-"""Solver exports (Faceshift-style solver.csv, Live Link Face CSV) to the canonical 51-channel table."""
+"""Solver exports (Faceshift-style CSV, Live Link Face CSV, a names list + frames x channels matrix) to a rig-ordered table."""
 
 from __future__ import annotations
 
@@ -11,10 +11,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from capture.rigs import Rig, builtin
+
+from .matrix import MATRIX_SUFFIXES, read_matrix
 from .names import FACESHIFT_META, LIVELINK_META, ImportError_, map_columns
-from .schema import IMPORTED, N_CHANNELS, fixed_list
+from .schema import fixed_list, imported_schema
 
 _SNIFF = 1 << 16
+NAMES_FILE = "solver_names.npy"  # the names half of a .npy pair export, beside solver.npy in a take folder
 
 
 @dataclass
@@ -32,7 +36,8 @@ class ImportReport:
     """What the import found, written beside the table."""
 
     source: str
-    format: str
+    format: str  # faceshift | livelink | matrix
+    rig: str = "faceshift51"
     rows_in: int = 0
     rows_out: int = 0
     nan_rows_dropped: int = 0
@@ -43,8 +48,8 @@ class ImportReport:
     tongue_kept: bool = False
 
 
-def sniff(path: Path, opts: ImportOptions) -> tuple[str, list[str]]:
-    """Format ('faceshift' or 'livelink') and header of an export; ImportError_ for files that are not one."""
+def sniff(path: Path, opts: ImportOptions, matrix_ok: bool = False) -> tuple[str, list[str]]:
+    """Format ('faceshift', 'livelink', or 'matrix' when `matrix_ok`) and header of a CSV export."""
     size = path.stat().st_size
     if size == 0:
         raise ImportError_(f"{path}: empty file")
@@ -69,6 +74,8 @@ def sniff(path: Path, opts: ImportOptions) -> tuple[str, list[str]]:
         return "livelink", header
     if "timestamp" in lower:
         return "faceshift", header
+    if matrix_ok:
+        return "matrix", header
     raise ImportError_(f"{path}: line 1: no time column (expected 'timestamp' for Faceshift-style or 'Timecode' for Live Link Face)")
 
 
@@ -110,14 +117,43 @@ def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportEr
     return ImportError_(f"{path}: unreadable CSV ({message.splitlines()[0][:120]})")
 
 
-def read_export(path: Path, opts: ImportOptions | None = None) -> tuple[pa.Table, ImportReport]:
-    """Parse and check one export; returns the canonical table and its report, or raises ImportError_."""
+def read_export(path: Path, opts: ImportOptions | None = None, rig: Rig | None = None, fps: float | None = None,
+                names_path: Path | None = None, face_region: str = "full") -> tuple[pa.Table, ImportReport]:
+    """Parse and check one export for `rig` (default faceshift51); the table (values 0-100) and its report."""
     opts = opts or ImportOptions()
-    fmt, header = sniff(path, opts)
+    rig = rig or builtin("faceshift51")
+    region = rig.recorded(face_region)
+    if path.suffix.lower() in MATRIX_SUFFIXES:
+        return _read_matrix(path, rig, opts, fps, names_path, region)
+    fmt, header = sniff(path, opts, matrix_ok=fps is not None)
+    if fmt == "matrix":
+        return _read_matrix(path, rig, opts, fps, names_path, region)
     meta = FACESHIFT_META if fmt == "faceshift" else LIVELINK_META
-    cmap = map_columns(str(path), header, meta)
+    cmap = map_columns(str(path), header, meta, rig)
+    table = _read_csv(path, header)
+    n = table.num_rows
     lower = {h.strip().lower(): h for h in header}
-    ncols = len(header)
+    t = _times(path, table, fmt, lower, opts)
+    scale = 100.0 if fmt == "livelink" else 1.0  # Live Link writes 0-1, Faceshift-style 0-100
+    cols = list(cmap.channel_cols.items())
+    sub = np.stack([table.column(c).to_numpy(zero_copy_only=False) for _, c in cols], axis=1) * scale
+    nan_rows = _nan_rows(sub, lambda r, c: f"{path}: line {r + 2}, column {cols[c][1]}", opts)
+    clipped = _check_range(sub, 100.0 / scale, lambda r, c: f"{path}: line {r + 2}, column {cols[c][1]}", opts)
+    frame, tracking, head = _rig_columns(path, table, fmt, lower, n)
+    keep = ~nan_rows
+    report = ImportReport(source=path.name, format=fmt, rig=rig.name, rows_in=n, rows_out=int(keep.sum()),
+                          nan_rows_dropped=int(nan_rows.sum()), tracking_lost_rows=int((tracking[keep] == 0).sum()),
+                          values_clipped=clipped, fps_estimate=_fps(t))
+    tongue = None
+    if cmap.tongue_col is not None:
+        tongue = table.column(cmap.tongue_col).to_numpy(zero_copy_only=False)[keep] * scale
+        report.tongue_kept = True
+    return _table(rig, [i for i, _ in cols], sub[keep], t[keep], frame[keep], tracking[keep] == 1,
+                  None if head is None else head[keep], tongue, report, region)
+
+
+def _read_csv(path: Path, header: list[str]) -> pa.Table:
+    """The CSV's columns as float64 (Timecode as text), or ImportError_ naming the first bad line."""
     types = {h: (pa.string() if h.strip().lower() == "timecode" else pa.float64()) for h in header if h.strip()}
     try:
         reader = pacsv.open_csv(
@@ -129,15 +165,16 @@ def read_export(path: Path, opts: ImportOptions | None = None) -> tuple[pa.Table
         )
         table = reader.read_all()
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
-        raise _locate(path, ncols, header, str(exc)) from None
+        raise _locate(path, len(header), header, str(exc)) from None
     except UnicodeDecodeError:
         raise ImportError_(f"{path}: not UTF-8 text, not a CSV export") from None
-    n = table.num_rows
-    if n == 0:
+    if table.num_rows == 0:
         raise ImportError_(f"{path}: no data rows after the header")
-    report = ImportReport(source=str(path), format=fmt, rows_in=n)
+    return table
 
-    # time
+
+def _times(path: Path, table: pa.Table, fmt: str, lower: dict[str, str], opts: ImportOptions) -> np.ndarray:
+    """Seconds per row, strictly increasing, or ImportError_ naming the line."""
     if fmt == "faceshift":
         t = table.column(lower["timestamp"]).to_numpy(zero_copy_only=False).astype(np.float64)
         bad = ~np.isfinite(t)
@@ -150,38 +187,37 @@ def read_export(path: Path, opts: ImportOptions | None = None) -> tuple[pa.Table
         i = int(np.argmax(step <= 0))
         what = "duplicate" if step[i] == 0 else "earlier than the line before (timestamps must increase)"
         raise ImportError_(f"{path}: line {i + 3}, column {lower.get('timestamp', lower.get('timecode'))}: {what} time {t[i + 1]:.6f}")
+    return t
 
-    # blendshapes
-    scale = 100.0 if fmt == "livelink" else 1.0
-    values = np.zeros((n, N_CHANNELS), np.float64)
-    present = np.zeros(N_CHANNELS, bool)
-    for index, col in cmap.channel_cols.items():
-        values[:, index] = table.column(col).to_numpy(zero_copy_only=False) * scale
-        present[index] = True
-    cols = list(cmap.channel_cols.items())
-    sub = values[:, [i for i, _ in cols]]
+
+def _nan_rows(sub: np.ndarray, where, opts: ImportOptions) -> np.ndarray:
+    """Rows with a missing value (dropped up to max_nan_fraction); ImportError_ for infinities or too many."""
     inf = np.isinf(sub)
     if inf.any():
         r, c = np.argwhere(inf)[0]
-        raise ImportError_(f"{path}: line {r + 2}, column {cols[c][1]}: non-finite value {sub[r, c]}")
+        raise ImportError_(f"{where(r, c)}: non-finite value {sub[r, c]}")
     nan_rows = np.isnan(sub).any(axis=1)
     if nan_rows.mean() > opts.max_nan_fraction:
         r = int(np.argmax(nan_rows))
         c = int(np.argmax(np.isnan(sub[r])))
-        raise ImportError_(f"{path}: line {r + 2}, column {cols[c][1]}: missing value ({int(nan_rows.sum())} of {n} rows have one, over import.max_nan_fraction)")
-    top = 100.0
-    far = (sub < -opts.clip_tolerance) | (sub > top + opts.clip_tolerance)
-    far &= ~np.isnan(sub)
+        raise ImportError_(f"{where(r, c)}: missing value ({int(nan_rows.sum())} of {len(sub)} rows have one, over import.max_nan_fraction)")
+    return nan_rows
+
+
+def _check_range(sub: np.ndarray, full: float, where, opts: ImportOptions) -> int:
+    """Clip `sub` (0-100) in place to 0-100: slightly outside is counted, further is an ImportError_."""
+    tol = opts.clip_tolerance
+    far = ((sub < -tol) | (sub > 100.0 + tol)) & ~np.isnan(sub)
     if far.any():
         r, c = np.argwhere(far)[0]
-        raw = sub[r, c] / scale
-        rng = "0-1" if fmt == "livelink" else "0-100"
-        raise ImportError_(f"{path}: line {r + 2}, column {cols[c][1]}: value {raw:g} is outside the {rng} scale")
-    clipped = ((sub < 0) | (sub > top)) & ~np.isnan(sub)
-    report.values_clipped = int(clipped.sum())
-    values = np.clip(values, 0, 100)
+        raise ImportError_(f"{where(r, c)}: value {sub[r, c] * full / 100:g} is outside the 0-{full:g} scale")
+    clipped = int((((sub < 0) | (sub > 100.0)) & ~np.isnan(sub)).sum())
+    np.clip(sub, 0, 100, out=sub)
+    return clipped
 
-    # frame, tracking, head
+
+def _rig_columns(path: Path, table: pa.Table, fmt: str, lower: dict[str, str], n: int):
+    """Frame numbers, tracking flags and head pose (None when not exported) of a CSV export."""
     if fmt == "faceshift":
         frame = table.column(lower["frame"]).to_numpy(zero_copy_only=False) if "frame" in lower else np.arange(n, dtype=float)
         if np.isnan(frame).any() or (frame != np.round(frame)).any():
@@ -204,37 +240,70 @@ def read_export(path: Path, opts: ImportOptions | None = None) -> tuple[pa.Table
                 head[:, j] = np.nan_to_num(table.column(c).to_numpy(zero_copy_only=False))
         if fmt == "livelink":
             head[:, :3] *= 180.0 / np.pi  # Live Link head angles are radians
+    return frame, tracking, head
 
-    keep = ~nan_rows
-    report.nan_rows_dropped = int(nan_rows.sum())
-    report.tracking_lost_rows = int((tracking[keep] == 0).sum())
-    report.rows_out = int(keep.sum())
-    report.channels_present = [c for i, c in enumerate(_names()) if present[i]]
-    report.fps_estimate = round(float(1 / np.median(step)), 3) if len(step) else 0.0
-    tongue = None
-    if cmap.tongue_col is not None:
-        tongue = table.column(cmap.tongue_col).to_numpy(zero_copy_only=False)[keep] * scale
-        report.tongue_kept = True
-    mask = np.broadcast_to(present, (int(keep.sum()), N_CHANNELS))
+
+def _fps(t: np.ndarray) -> float:
+    step = np.diff(t)
+    return round(float(1 / np.median(step)), 3) if len(step) else 0.0
+
+
+def _table(rig: Rig, present: list[int], sub: np.ndarray, t: np.ndarray, frame: np.ndarray, tracking: np.ndarray,
+           head: np.ndarray | None, tongue: np.ndarray | None, report: ImportReport,
+           region: list[bool]) -> tuple[pa.Table, ImportReport]:
+    """The imported table in rig order: `sub` holds the `present` channels' columns, on the 0-100 scale.
+
+    Channels outside the take's face region are masked (and zeroed) even where the export has them.
+    """
+    n = len(t)
+    values = np.zeros((n, rig.width), np.float32)
+    values[:, present] = sub
+    mask = np.zeros(rig.width, bool)
+    mask[present] = True
+    report.channels_present = [rig.channels[i] for i in sorted(present)]
+    mask &= np.asarray(region, bool)
+    values[:, ~mask] = 0
     out = pa.table(
         {
-            "time": pa.array(t[keep], pa.float64()),
-            "frame": pa.array(frame[keep].astype(np.int64)),
-            "tracking": pa.array(tracking[keep] == 1),
-            "values": fixed_list(values[keep].astype(np.float32), N_CHANNELS, pa.float32()),
-            "mask": fixed_list(mask, N_CHANNELS, pa.bool_()),
-            "head": fixed_list(head[keep], 6, pa.float32()) if head is not None else pa.nulls(int(keep.sum()), pa.list_(pa.float32(), 6)),
-            "tongue": pa.array(tongue, pa.float32()) if tongue is not None else pa.nulls(int(keep.sum()), pa.float32()),
+            "time": pa.array(t, pa.float64()),
+            "frame": pa.array(frame.astype(np.int64)),
+            "tracking": pa.array(np.asarray(tracking, bool)),
+            "values": fixed_list(values, rig.width, pa.float32()),
+            "mask": fixed_list(np.broadcast_to(mask, (n, rig.width)), rig.width, pa.bool_()),
+            "head": fixed_list(head, 6, pa.float32()) if head is not None else pa.nulls(n, pa.list_(pa.float32(), 6)),
+            "tongue": pa.array(tongue, pa.float32()) if tongue is not None else pa.nulls(n, pa.float32()),
         },
-        schema=IMPORTED,
+        schema=imported_schema(rig),
     )
     return out, report
 
 
-def _names() -> list[str]:
-    from capture.channels import names
-
-    return names()
+def _read_matrix(path: Path, rig: Rig, opts: ImportOptions, fps: float | None, names_path: Path | None,
+                 region: list[bool]) -> tuple[pa.Table, ImportReport]:
+    """A names list plus a frames x channels matrix (.npy pair, .npz, or CSV of names) at `fps`, from the audio's start."""
+    if not fps or fps <= 0:
+        raise ImportError_(f"{path}: a matrix export has no timestamps: give its frame rate (add-take --fps N)")
+    if path.suffix.lower() in MATRIX_SUFFIXES:
+        names, matrix = read_matrix(path, names_path, rig, opts.max_bytes)
+    else:  # CSV with the rig's names as header
+        _, names = sniff(path, opts, matrix_ok=True)
+        table = _read_csv(path, names)
+        matrix = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in names if c.strip()], axis=1)
+        names = [c for c in names if c.strip()]
+    cmap = map_columns(str(names_path or path), names, set(), rig)
+    cols = list(cmap.channel_cols.items())
+    pos = {name: j for j, name in enumerate(names)}
+    sub = matrix[:, [pos[c] for _, c in cols]].astype(np.float64) * (100.0 / rig.scale)
+    where = lambda r, c: f"{path}: frame {r}, channel {cols[c][1]}"  # noqa: E731
+    nan_rows = _nan_rows(sub, where, opts)
+    clipped = _check_range(sub, rig.scale, where, opts)
+    n = len(sub)
+    keep = ~nan_rows
+    t = np.arange(n) / float(fps)
+    report = ImportReport(source=path.name, format="matrix", rig=rig.name, rows_in=n, rows_out=int(keep.sum()),
+                          nan_rows_dropped=int(nan_rows.sum()), values_clipped=clipped, fps_estimate=float(fps))
+    return _table(rig, [i for i, _ in cols], sub[keep], t[keep], np.arange(n)[keep], np.ones(int(keep.sum()), bool),
+                  None, None, report, region)
 
 
 def report_json(report: ImportReport) -> str:
@@ -250,10 +319,14 @@ def run(params: dict, ctx) -> None:
 
     from capture.session import Session
 
+    from capture.rigs import for_take
+
     take = ctx.deps[0]
     session = Session.read(take)
     opts = ImportOptions(**(params.get("import") or {}))
-    table, report = read_export(take / session.solver, opts)
+    names = take / NAMES_FILE
+    table, report = read_export(take / session.solver, opts, for_take(take, session.rig), fps=session.fps,
+                                names_path=names if names.is_file() else None, face_region=session.face_region)
     out = ctx.outs[0]
     pq.write_table(table, out / "blendshapes.parquet", compression="zstd")
     (out / "import_report.json").write_text(report_json(report), encoding="utf-8")

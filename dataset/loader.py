@@ -18,8 +18,14 @@ import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 from .features import pad_for_windows
-from .schema import N_CHANNELS
+from .schema import SHARD_VERSION, matrix
 from .shard import MANIFEST
+
+
+class RigMismatch(ValueError):
+    """Takes of different rigs asked for in one dataset or batch."""
+
+    user_facing = True
 
 
 @dataclass
@@ -29,15 +35,43 @@ class TakeArrays:
     take: str
     subset: str
     features: np.ndarray  # (n, dim) float32
-    targets: np.ndarray  # (n, 51) float32, 0-100
-    mask: np.ndarray  # (n, 51) bool
+    targets: np.ndarray  # (n, channels) float32, 0-100, in the rig's order
+    mask: np.ndarray  # (n, channels) bool
     valid: np.ndarray  # (n,) bool
+    rig: str = "faceshift51"
+
+
+def read_manifest(root: Path) -> dict:
+    """A shard dataset's manifest; ValueError naming the file when it is missing or of another version."""
+    path = root / MANIFEST
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: missing (not a shard dataset; run `a2f run shard`)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if manifest.get("schema_version") != SHARD_VERSION:
+        raise ValueError(f"{path}: shard schema {manifest.get('schema_version')!r}, expected {SHARD_VERSION}; rerun shard")
+    return manifest
+
+
+def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
+    """The rig shared by `subsets`; RigMismatch names two subsets of different rigs."""
+    rigs = {s: manifest["subsets"][s]["rig"] for s in subsets if s in manifest.get("subsets", {})}
+    names = sorted(set(rigs.values()))
+    if len(names) > 1:
+        a = next(s for s in subsets if rigs.get(s) == names[0])
+        b = next(s for s in subsets if rigs.get(s) == names[1])
+        raise RigMismatch(f"{where}: subsets {a} (rig {names[0]}) and {b} (rig {names[1]}) cannot be mixed; load one rig at a time")
+    return names[0] if names else ""
 
 
 def load_takes(root: Path, subsets: list[str] | None = None, split: str | None = None) -> list[TakeArrays]:
-    """Read the takes of some subsets and one split from a shard dataset, in take and frame order."""
-    manifest = json.loads((root / MANIFEST).read_text())
+    """Read the takes of some subsets and one split from a shard dataset, in take and frame order (one rig only)."""
+    manifest = read_manifest(root)
     dim = int(manifest["feature_dim"])
+    rig = one_rig(manifest, subsets or sorted(manifest.get("subsets", {})), str(root))
+    width = len(manifest["rigs"][rig]["channels"]) if rig else 0
     data = ds.dataset(root, format="parquet", partitioning="hive")
     expr = None
     if subsets:
@@ -52,23 +86,25 @@ def load_takes(root: Path, subsets: list[str] | None = None, split: str | None =
     takes = table.column("take").to_numpy(zero_copy_only=False)
     # owned, writable copies: Arrow's buffers are read-only, and torch may not wrap those
     feats = np.array(table.column("mfcc").combine_chunks().flatten(), dtype=np.float32).reshape(-1, dim)
-    targets = np.array(table.column("blendshapes").combine_chunks().flatten(), dtype=np.float32).reshape(-1, N_CHANNELS)
-    mask = np.array(table.column("mask").combine_chunks().flatten(), dtype=bool).reshape(-1, N_CHANNELS)
+    targets = matrix(table.column("blendshapes"), width, np.float32)
+    mask = matrix(table.column("mask"), width, bool)
     valid = np.array(table.column("valid").to_numpy(zero_copy_only=False), dtype=bool)
     subset = table.column("subset").to_numpy(zero_copy_only=False)
     bounds = np.flatnonzero(np.r_[True, takes[1:] != takes[:-1], True])
     out = []
     for lo, hi in zip(bounds[:-1], bounds[1:]):
-        out.append(TakeArrays(str(takes[lo]), str(subset[lo]), feats[lo:hi], targets[lo:hi], mask[lo:hi], valid[lo:hi]))
+        out.append(TakeArrays(str(takes[lo]), str(subset[lo]), feats[lo:hi], targets[lo:hi], mask[lo:hi], valid[lo:hi], rig))
     return out
 
 
 class FrameWindows(Dataset):
-    """(window (64, dim), targets (51,) in 0-1, mask (51,)) per valid frame; `__getitems__` serves whole batches."""
+    """(window (64, dim), targets (channels,) in 0-1, mask (channels,)) per valid frame; `__getitems__` serves batches."""
 
     def __init__(self, takes: list[TakeArrays], window: int = 64, only_valid: bool = True) -> None:
         self.window = window
+        check_one_rig(takes)
         dim = takes[0].features.shape[1] if takes else 0
+        width = takes[0].targets.shape[1] if takes else 0
         padded, starts, rows = [], [], []
         offset = row0 = 0
         for t in takes:
@@ -82,8 +118,8 @@ class FrameWindows(Dataset):
         self.starts = np.concatenate(starts) if takes else np.zeros(0, np.int64)
         self.rows = np.concatenate(rows) if takes else np.zeros(0, np.int64)
         self.targets = torch.from_numpy((np.concatenate([t.targets for t in takes]) if takes
-                                         else np.zeros((0, N_CHANNELS), np.float32)) / 100.0).float()
-        self.mask = torch.from_numpy(np.concatenate([t.mask for t in takes]) if takes else np.zeros((0, N_CHANNELS), bool))
+                                         else np.zeros((0, width), np.float32)) / 100.0).float()
+        self.mask = torch.from_numpy(np.concatenate([t.mask for t in takes]) if takes else np.zeros((0, width), bool))
         self._offsets = torch.arange(window)
 
     def __len__(self) -> int:
@@ -106,6 +142,16 @@ class FrameWindows(Dataset):
         return gather, self.targets[rows], self.mask[rows]
 
 
+def check_one_rig(takes: list[TakeArrays]) -> None:
+    """RigMismatch unless every take has the same rig and width."""
+    kinds = sorted({(t.rig, t.targets.shape[1]) for t in takes})
+    if len(kinds) > 1:
+        a = next(t for t in takes if (t.rig, t.targets.shape[1]) == kinds[0])
+        b = next(t for t in takes if (t.rig, t.targets.shape[1]) == kinds[1])
+        raise RigMismatch(f"takes {a.take} (rig {a.rig}, {kinds[0][1]} channels) and {b.take} (rig {b.rig}, "
+                          f"{kinds[1][1]} channels) cannot share a batch")
+
+
 def collate_batch(batch):
     """DataLoader collate for `__getitems__` batches (already stacked)."""
     return batch
@@ -114,12 +160,13 @@ def collate_batch(batch):
 class ContiguousRuns(IterableDataset):
     """Runs of `run_length` consecutive frames of one take, for losses between adjacent frames.
 
-    Each item is (windows (R, 64, dim), targets (R, 51), mask (R, 51), valid (R,)). Takes are shared out
+    Each item is (windows (R, 64, dim), targets (R, channels), mask (R, channels), valid (R,)). Takes are shared out
     between DataLoader workers; the order is shuffled per epoch from `seed` and `epoch`.
     """
 
     def __init__(self, takes: list[TakeArrays], run_length: int = 32, window: int = 64, shuffle: bool = True,
                  seed: int = 0) -> None:
+        check_one_rig(takes)
         self.takes = takes
         self.run_length = run_length
         self.window = window

@@ -1,4 +1,4 @@
-"""Solver column names to canonical channels: Faceshift and ARKit names, case-insensitive, never by position."""
+"""Solver column names to a rig's channels: names and aliases, case-insensitive, never by position."""
 
 from __future__ import annotations
 
@@ -6,11 +6,12 @@ import difflib
 from dataclasses import dataclass
 
 from capture import channels as C
+from capture.rigs import Rig
 
 FACESHIFT_META = {"timestamp", "frame", "tracking", *C.HEAD_POSE}
 LIVELINK_META = {"timecode", "blendshapecount", "headyaw", "headpitch", "headroll", "lefteyeyaw", "lefteyepitch",
                  "lefteyeroll", "righteyeyaw", "righteyepitch", "righteyeroll"}
-TONGUE = "tongueout"
+TONGUE = "tongueout"  # kept aside when the rig has no such channel (Faceshift's 51)
 
 
 class ImportError_(ValueError):
@@ -21,52 +22,41 @@ class ImportError_(ValueError):
 
 @dataclass(frozen=True)
 class ColumnMap:
-    """Where each canonical channel sits in the file, and which columns are kept aside."""
+    """Where each rig channel sits in the file, and which columns are kept aside."""
 
-    channel_cols: dict[int, str]  # canonical index -> column name as written
+    channel_cols: dict[int, str]  # rig index -> column name as written
     tongue_col: str | None
 
 
-def _lookup() -> dict[str, tuple[int, str]]:
-    table: dict[str, tuple[int, str]] = {}
-    for ch in C.channels():
-        table[ch.faceshift.lower()] = (ch.index, "faceshift")
-        table[ch.arkit.lower()] = (ch.index, "arkit")
-    return table
-
-
-def map_columns(path: str, header: list[str], meta: set[str]) -> ColumnMap:
-    """Map a header's blendshape columns; an unknown name is an error that suggests the closest known one."""
-    table = _lookup()
+def map_columns(path: str, header: list[str], meta: set[str], rig: Rig) -> ColumnMap:
+    """Map a header's channel columns; an unknown name is an error that suggests the closest known one."""
+    table = rig.lookup()
     known = list(table) + sorted(meta) + [TONGUE]
     seen: dict[int, str] = {}
     tongue = None
     for pos, name in enumerate(header, 1):
         key = name.strip().lower()
-        if not key:
+        if not key or key in meta:
             continue
-        if key in meta:
-            continue
-        if key == TONGUE:
+        if key not in table and key == TONGUE:
             tongue = name
             continue
         if key not in table:
             close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-            hint = f" (did you mean '{_display(close[0])}'?)" if close else ""
-            raise ImportError_(f"{path}: line 1, column {pos}: unknown blendshape name '{name}'{hint}")
-        index, _ = table[key]
+            hint = f" (did you mean '{_display(close[0], rig)}'?)" if close else ""
+            raise ImportError_(f"{path}: line 1, column {pos}: unknown channel name '{name}' for rig {rig.name}{hint}")
+        index = table[key]
         if index in seen:
             raise ImportError_(f"{path}: line 1, column {pos}: '{name}' names the same channel as '{seen[index]}'")
         seen[index] = name
     if not seen:
-        raise ImportError_(f"{path}: line 1: no blendshape columns found")
+        raise ImportError_(f"{path}: line 1: no channel of rig {rig.name} found")
     return ColumnMap(seen, tongue)
 
 
-def _display(key: str) -> str:
-    for ch in C.channels():
-        if ch.faceshift.lower() == key:
-            return ch.faceshift
-        if ch.arkit.lower() == key:
-            return ch.arkit[0].upper() + ch.arkit[1:]
+def _display(key: str, rig: Rig) -> str:
+    for i, name in enumerate(rig.channels):
+        for cand in (name, *(rig.aliases[i] if rig.aliases else ())):
+            if cand.lower() == key:
+                return cand[0].upper() + cand[1:] if cand != name else cand
     return key

@@ -12,24 +12,27 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from capture.rigs import Rig
 from capture.session import Session
 
 from . import splits as S
 from .audio import read_mono
 from .features import FeatureParams, mfcc
-from .schema import ALIGNED, SHARD_VERSION, check, fixed_list, shard_schema
+from .schema import ALIGNED, SHARD_VERSION, check, fixed_list, rig_of, shard_schema
 from .sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 FEATURES_FILE = "frames.parquet"
 # '_' keeps plain readers (pandas, pyarrow, DuckDB globbing *.parquet) from taking the manifest for data
 MANIFEST = "_manifest.json"
+TAKE_META = b"a2f.take"  # the take's subset, actor, face region, pinned split and rig, in its features file
 
 
-def take_features(aligned: Path, take_id: str, p: FeatureParams) -> pa.Table:
-    """One take's shard rows: MFCC of its aligned audio beside its aligned targets."""
+def take_features(aligned: Path, take_id: str, p: FeatureParams) -> tuple[pa.Table, Rig]:
+    """One take's shard rows (MFCC of its aligned audio beside its aligned targets) and its rig."""
     path = aligned / "frames.parquet"
     frames = pq.read_table(path)
     check(frames, ALIGNED, str(path))
+    rig = rig_of(frames, str(path))
     audio, rate = read_mono(aligned / "audio.wav")
     if rate != SAMPLE_RATE:
         raise ValueError(f"{aligned / 'audio.wav'}: {rate} Hz, expected {SAMPLE_RATE} (rerun align)")
@@ -37,18 +40,20 @@ def take_features(aligned: Path, take_id: str, p: FeatureParams) -> pa.Table:
     if len(audio) != k * SAMPLES_PER_FRAME:
         raise ValueError(f"{aligned}: audio has {len(audio)} samples for {k} frames (rerun align)")
     feats = mfcc(audio, k, p)
-    return pa.table(
+    schema = shard_schema(p.dim)
+    table = pa.table(
         {
             "take": pa.array([take_id] * k, pa.string()),
             "frame": frames.column("frame"),
             "time": frames.column("time"),
             "mfcc": fixed_list(feats, p.dim, pa.float32()),
-            "blendshapes": frames.column("values"),
-            "mask": frames.column("mask"),
+            "blendshapes": frames.column("values").cast(schema.field("blendshapes").type),
+            "mask": frames.column("mask").cast(schema.field("mask").type),
             "valid": frames.column("valid"),
         },
-        schema=shard_schema(p.dim),
+        schema=schema,
     )
+    return table, rig
 
 
 def run_features(params: dict, ctx) -> None:
@@ -56,11 +61,12 @@ def run_features(params: dict, ctx) -> None:
     p = FeatureParams(**(params.get("features") or {}))
     raw, aligned = ctx.deps[0], ctx.deps[1]
     session = Session.read(raw)
-    table = take_features(aligned, f"{session.subset}/{session.take_id}", p)
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"a2f.subset": session.subset.encode(),
-                                           b"a2f.face_region": session.face_region.encode()})
+    table, rig = take_features(aligned, f"{session.subset}/{session.take_id}", p)
+    info = {"subset": session.subset, "actor": session.actor_id, "face_region": session.face_region,
+            "split": session.split or "", "simulated": (raw / "truth.json").is_file(), "rig": rig.to_dict()}
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), TAKE_META: json.dumps(info).encode()})
     pq.write_table(table, ctx.outs[0] / FEATURES_FILE, compression="zstd", row_group_size=1 << 16)
-    ctx.log.info("features %s: %d frames x %d", ctx.item, table.num_rows, p.dim)
+    ctx.log.info("features %s: %d frames x %d, %s rig %s", ctx.item, table.num_rows, p.dim, session.face_region, rig.name)
 
 
 def _sha256(path: Path) -> str:
@@ -71,24 +77,58 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _take_infos(features_root: Path) -> dict[str, list[tuple[str, Path, dict]]]:
+    """Feature files by subset, with what each take's record says (hidden and temporary folders skipped)."""
+    by_subset: dict[str, list[tuple[str, Path, dict]]] = defaultdict(list)
+    for f in sorted(features_root.glob(f"*/*/{FEATURES_FILE}")):
+        if any(part.startswith(".") for part in f.relative_to(features_root).parts):
+            continue
+        raw = (pq.read_schema(f).metadata or {}).get(TAKE_META)
+        if raw is None:
+            raise ValueError(f"{f}: no take record (features written by an older a2f); rerun features")
+        info = json.loads(raw)
+        by_subset[info["subset"]].append((f"{f.parent.parent.name}/{f.parent.name}", f, info))
+    return by_subset
+
+
+def _subset_record(subset: str, takes: list[tuple[str, Path, dict]], rigs: dict) -> dict:
+    """Actor, rig and face region shared by every take of a subset; ValueError names the take that differs."""
+    first = takes[0][2]
+    for take, _, info in takes:
+        for key in ("actor", "face_region"):
+            if info[key] != first[key]:
+                raise ValueError(f"subset {subset}: take {take} has {key} '{info[key]}', take {takes[0][0]} '{first[key]}'")
+        if info["rig"] != first["rig"]:
+            raise ValueError(f"subset {subset}: take {take} has rig '{info['rig']['name']}', take {takes[0][0]} '{first['rig']['name']}' (one rig per subset)")
+    name = first["rig"]["name"]
+    if name in rigs and rigs[name] != first["rig"]:
+        raise ValueError(f"subset {subset}: rig '{name}' differs from the rig of that name in another subset")
+    rigs[name] = first["rig"]
+    return {"actor": first["actor"], "rig": name, "face_region": first["face_region"],
+            "simulated": all(info["simulated"] for _, _, info in takes)}
+
+
 def build_shards(features_root: Path, out: Path, split_params: dict, feature_params: FeatureParams,
-                 progress=None) -> dict:
-    """Write the Hive-partitioned dataset `out/subset=S/split=P/part-*.parquet` and return its manifest."""
-    files = sorted(features_root.glob(f"*/*/{FEATURES_FILE}"))
-    by_subset: dict[str, list[tuple[str, Path]]] = defaultdict(list)
-    for f in files:
-        meta = pq.read_schema(f).metadata or {}
-        subset = meta.get(b"a2f.subset", f.parent.parent.name.encode()).decode()
-        by_subset[subset].append((f"{f.parent.parent.name}/{f.parent.name}", f))
+                 progress=None, previous: dict | None = None) -> dict:
+    """Write the Hive-partitioned dataset `out/subset=S/split=P/part-*.parquet` and return its manifest.
+
+    `previous` is the manifest this one replaces: splits recorded there are kept (see `splits`).
+    """
+    by_subset = _take_infos(features_root)
     seed = int(split_params.get("seed", 0))
+    recorded = {t: role for sub in ((previous or {}).get("splits") or {}).values() for role, ts in sub.items() for t in ts}
     manifest: dict = {"schema_version": SHARD_VERSION, "features": asdict(feature_params), "feature_dim": feature_params.dim,
-                      "splits": {}, "rows": {}, "files": {}, "split_params": split_params}
+                      "subsets": {}, "rigs": {}, "splits": {}, "pinned": [], "rows": {}, "files": {},
+                      "split_params": split_params}
     tables = []
     for subset in sorted(by_subset):
         takes = by_subset[subset]
-        roles = S.assign([t for t, _ in takes], seed, float(split_params.get("validation", 0.15)),
-                         float(split_params.get("test", 0.15)))
-        for take, f in takes:
+        manifest["subsets"][subset] = _subset_record(subset, takes, manifest["rigs"])
+        pinned = {t: info["split"] for t, _, info in takes if info["split"]}
+        manifest["pinned"] += sorted(pinned)
+        roles = S.assign([t for t, _, _ in takes], seed, float(split_params.get("validation", 0.15)),
+                         float(split_params.get("test", 0.15)), pinned=pinned, recorded=recorded)
+        for take, f, _ in takes:
             t = pq.read_table(f)
             role = roles[take]
             manifest["splits"].setdefault(subset, {}).setdefault(role, []).append(take)
@@ -99,10 +139,14 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
             tables.append(t.replace_schema_metadata(None))
         if progress:
             progress(subset)
-    if not tables:
-        (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-        return manifest
-    table = pa.concat_tables(tables)
+    manifest["pinned"].sort()
+    if tables:
+        _write_parts(pa.concat_tables(tables), out, manifest)
+    (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    return manifest
+
+
+def _write_parts(table: pa.Table, out: Path, manifest: dict) -> None:
     part = ds.partitioning(pa.schema([("subset", pa.string()), ("split", pa.string())]), flavor="hive")
     ds.write_dataset(table, out, format="parquet", partitioning=part, basename_template="part-{i}.parquet",
                      max_rows_per_group=1 << 16, min_rows_per_group=1 << 14, max_rows_per_file=1 << 22,
@@ -113,14 +157,14 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     for f in sorted(out.rglob("*.parquet")):
         rel = f.relative_to(out).as_posix()
         manifest["files"][rel] = {"sha256": _sha256(f), "bytes": f.stat().st_size, "rows": pq.read_metadata(f).num_rows}
-    (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-    return manifest
 
 
 def run_shards(params: dict, ctx) -> None:
     """Pipeline stage: every take's features into one Parquet dataset with a manifest."""
     p = FeatureParams(**(params.get("features") or {}))
-    manifest = build_shards(ctx.deps[0], ctx.outs[0], params.get("split") or {}, p)
+    committed = ctx.root / ctx.declared_outs[0] / MANIFEST
+    previous = json.loads(committed.read_text(encoding="utf-8")) if committed.is_file() else None
+    manifest = build_shards(ctx.deps[0], ctx.outs[0], params.get("split") or {}, p, previous=previous)
     total = sum(sum(v.values()) for v in manifest["rows"].values())
     ctx.log.info("shards: %d rows in %d files", total, len(manifest["files"]))
 

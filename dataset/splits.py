@@ -1,4 +1,13 @@
-"""Train / validation / test by take, never by frame: a take's split is a hash of its id, stable as takes are added."""
+"""Train / validation / test by take, never by frame: pinned splits hold, and a take's split is recorded once.
+
+A take's split is, in order: the split pinned in its session.json (`a2f add-take --split`); else the
+split recorded for it when it was first sharded; else drawn now. Drawing is by a hash of seed and take
+id (test below `test`, validation below `test + validation`, train above). A small subset (3 to 9
+takes) is first given its quota of test and validation takes (at least one each) from the new takes in
+hash order, so that it trains, validates and is scored. That choice depends on which takes are there,
+so it is made once and recorded: no rule on the set of takes alone can give every 3-take subset all
+three splits and never move a take when a fourth arrives, hence the record.
+"""
 
 from __future__ import annotations
 
@@ -14,23 +23,28 @@ def hash_unit(seed: int, take_id: str) -> float:
     return int.from_bytes(digest[:8], "big") / 2 ** 64
 
 
-def assign(take_ids: list[str], seed: int, validation: float, test: float) -> dict[str, str]:
-    """Split of each take of one subset.
+def _by_hash(u: float, validation: float, test: float) -> str:
+    return "test" if u < test else "validation" if u < test + validation else "train"
 
-    By hash: test below `test`, validation below `test + validation`, train above. A small subset (3 to 9
-    takes) that the hash leaves without one of the splits gives it the take nearest its interval from a
-    split that has several, so that every such subset trains, validates and is scored; that one choice
-    can move when takes are added to a small subset. From 10 takes on, a take's split never changes.
-    """
-    u = {t: hash_unit(seed, t) for t in take_ids}
-    bounds = {"test": (0.0, test), "validation": (test, test + validation), "train": (test + validation, 1.0)}
-    out = {t: next(r for r, (lo, hi) in bounds.items() if lo <= v < hi or (r == "train" and v >= lo)) for t, v in u.items()}
-    if 3 <= len(take_ids) < SMALL:
-        for role in ("test", "validation", "train"):
-            if role in out.values():
-                continue
-            lo, hi = bounds[role]
-            pool = [t for t in take_ids if list(out.values()).count(out[t]) > 1]
-            if pool:
-                out[min(pool, key=lambda t: min(abs(u[t] - lo), abs(u[t] - hi)))] = role
+
+def assign(take_ids: list[str], seed: int, validation: float, test: float, pinned: dict[str, str] | None = None,
+           recorded: dict[str, str] | None = None) -> dict[str, str]:
+    """Split of each take of one subset, keeping pinned and recorded splits."""
+    pinned = pinned or {}
+    recorded = recorded or {}
+    out = {t: pinned.get(t) or recorded[t] for t in take_ids if t in pinned or t in recorded}
+    new = sorted((t for t in take_ids if t not in out), key=lambda t: (hash_unit(seed, t), t))
+    n = len(take_ids)
+    if 3 <= n < SMALL:
+        quota = {"test": max(1, round(test * n)), "validation": max(1, round(validation * n))}
+        for role in ("test", "validation"):
+            while new and list(out.values()).count(role) < quota[role]:
+                out[new.pop(0)] = role
+        for t in new:
+            out[t] = "train"
+        return out
+    for t in new:
+        out[t] = _by_hash(hash_unit(seed, t), validation, test)
+    if new and "train" not in out.values():
+        out[new[-1]] = "train"  # one or two takes: never leave a subset with nothing to train on
     return out

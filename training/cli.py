@@ -11,7 +11,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train --model with --hidden on --subsets' train takes, early-stopped on their validation takes."""
     from dag.errors import UserError
     from dag.params import load_yaml
-    from dataset.loader import load_takes
+    from dataset.loader import RigMismatch, load_takes, read_manifest
 
     from .checkpoint import CheckpointError
     from .stage import profile
@@ -27,6 +27,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         try:
             settings = profile({"train": {**(load_yaml(root / "params.yaml").get("train") or {}),
                                           **({"profile": args.profile} if args.profile else {})}})
+            settings.pop("models", None)
         except (ValueError, KeyError) as exc:
             raise UserError(str(exc), code=2) from None
     known = set(TrainConfig.__dataclass_fields__)
@@ -37,11 +38,18 @@ def cmd_train(args: argparse.Namespace) -> int:
             setattr(cfg, key, getattr(args, key))
     if args.max_runs is not None:
         cfg.max_runs_per_epoch = args.max_runs
-    train_takes = load_takes(shards, subsets, "train")
-    val_takes = load_takes(shards, subsets, "validation")
+    try:
+        manifest = read_manifest(shards)
+        train_takes = load_takes(shards, subsets, "train")
+        val_takes = load_takes(shards, subsets, "validation")
+    except (RigMismatch, ValueError) as exc:
+        raise UserError(str(exc), code=2) from None
     if not train_takes:
         raise UserError(f"{shards}: no training takes in {', '.join(subsets)}", code=2)
-    actor = "F" if all(s.startswith("F") for s in subsets) else "M" if all(s.startswith("M") for s in subsets) else "mixed"
+    recs = [manifest["subsets"][s] for s in subsets if s in manifest["subsets"]]
+    actors = sorted({r["actor"] for r in recs})
+    actor = actors[0] if len(actors) == 1 else "mixed"
+    meta = {"rig": manifest["rigs"][recs[0]["rig"]], "features": manifest["features"]}
     out = Path(args.out) if args.out else root / "models" / actor / f"{args.model}_{args.hidden}"
     out.mkdir(parents=True, exist_ok=True)
 
@@ -51,7 +59,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                   f"loss {e['loss']:.5f} {e['windows_per_s']:.0f} windows/s ETA {e['eta_s']:.0f}s", flush=True)
 
     try:
-        summary = train(cfg, train_takes, val_takes, out, progress=progress, log=lambda s: print(s, flush=True))
+        summary = train(cfg, train_takes, val_takes, out, progress=progress, log=lambda s: print(s, flush=True), meta=meta)
     except CheckpointError as exc:
         raise UserError(str(exc), code=2) from None
     (out / "summary.json").write_text(json.dumps({"model": args.model, "hidden": args.hidden, **summary}, indent=2) + "\n")

@@ -1,17 +1,18 @@
-"""The `evaluate` stage: held-out RMSE per set and model in Table 1's shape, with plots and a preview video."""
+"""The `evaluate` stage: held-out RMSE per set and model in Table 1's shape (simulated and real sets apart)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from capture import channels as C
-from dataset.loader import TakeArrays, load_takes
+from capture.rigs import Rig, mapping
+from dataset.loader import TakeArrays, load_takes, read_manifest
 
-from .trainer import ACTORS, predict_takes, rmse
+from .trainer import predict_takes, rmse
 
 PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference only)
     "hmm": {"mean": 0.3222, "F1": 0.2345, "F2": 0.2593, "F3": 0.3211, "F4": 0.4123, "M1": 0.3756, "M2": 0.3301},
@@ -22,8 +23,8 @@ PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference onl
 }
 ROW_ORDER = ["hmm", "lstm", "bilstm_attn_128", "bilstm_attn_256", "bilstm_attn_512", "mean_pose"]
 LABELS = {"hmm": "HMM", "lstm": "LSTM", "mean_pose": "mean pose"}
-PLOT_CHANNELS = ("JawOpen", "LipsPucker", "MouthSmile_L", "EyeBlink_L")
-SETS = ("F1", "F2", "F3", "F4", "M1", "M2")
+SETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the paper's sets come first in a table; any others follow
+MOVING_STD = 0.01  # a channel "moves" on a take set when its truth's std (0-1 scale) is above this
 
 
 def model_key(model_dir: Path) -> str:
@@ -39,204 +40,129 @@ def label(key: str) -> str:
     return LABELS.get(key, key)
 
 
-def predictor(model_dir: Path) -> Callable[[list[TakeArrays]], list[np.ndarray]]:
-    """A function from takes to (frames, 51) predictions on the 0-1 scale, for any trained model folder."""
-    if (model_dir / "mean_pose.npy").is_file():
-        mean = np.load(model_dir / "mean_pose.npy", allow_pickle=False)
-        return lambda takes: [np.tile(mean, (len(t.valid), 1)) for t in takes]
+@dataclass
+class Model:
+    """A trained model folder: its report key, rig, and a function from takes to (frames, channels) on 0-1."""
+
+    key: str
+    actor: str
+    rig: Rig
+    predict: Callable[[list[TakeArrays]], list[np.ndarray]]
+
+
+def load_model(model_dir: Path, rig: Rig) -> Model:
+    """Any trained model folder (mean pose, HMM or network) of an actor whose shards are on `rig`."""
+    key, actor = model_key(model_dir), model_dir.parent.name
+    if (model_dir / "mean_pose.npz").is_file():
+        with np.load(model_dir / "mean_pose.npz", allow_pickle=False) as z:
+            mean = z["mean"]
+        return Model(key, actor, rig, lambda takes: [np.tile(mean, (len(t.valid), 1)) for t in takes])
     if (model_dir / "hmm.npz").is_file():
         from .models.hmm import HMMBaseline
 
-        model = HMMBaseline.load(model_dir / "hmm.npz")
-        return lambda takes: [np.clip(model.predict(t.features[:, : model.n_audio]), 0, 1) for t in takes]
+        hmm = HMMBaseline.load(model_dir / "hmm.npz")
+        return Model(key, actor, rig, lambda takes: [np.clip(hmm.predict(t.features[:, : hmm.n_audio]), 0, 1) for t in takes])
     from .infer import Animator
 
     a = Animator.load(model_dir / "best.pt")
-    return lambda takes: [np.clip(p, 0, 1) for p in predict_takes(a.net, takes, a.mean, a.std)]
+    return Model(key, actor, a.rig, lambda takes: [np.clip(p, 0, 1) for p in predict_takes(a.net, takes, a.mean, a.std)])
 
 
-def scored_channels(subset: str) -> np.ndarray:
-    """Lower-face sets are scored on lower-face channels only; the others on all."""
-    ch = np.array([c.region == "lower" for c in C.channels()]) if subset.startswith("F") else np.ones(51, bool)
-    return ch
+def _models(models: Path, manifest: dict) -> dict[str, list[Model]]:
+    """Trained models by actor, each on the rig of that actor's shards."""
+    rig_of_actor = {rec["actor"]: rec["rig"] for rec in manifest["subsets"].values()}
+    out: dict[str, list[Model]] = {}
+    for actor_dir in sorted(p for p in models.glob("*") if p.is_dir()):
+        rig_name = rig_of_actor.get(actor_dir.name)
+        if rig_name is None:
+            continue
+        rig = Rig.from_dict(manifest["rigs"][rig_name], "shards manifest")
+        for model_dir in sorted(p for p in actor_dir.glob("*") if (p / "summary.json").is_file()):
+            out.setdefault(actor_dir.name, []).append(load_model(model_dir, rig))
+    return out
+
+
+def moving(takes: list[TakeArrays]) -> np.ndarray:
+    """Channels whose recorded truth moves (std above MOVING_STD on the 0-1 scale) over some takes."""
+    stack = np.concatenate([t.targets[t.valid] / 100.0 for t in takes])
+    rec = np.logical_or.reduce([t.mask.any(axis=0) for t in takes])
+    return rec & (stack.std(axis=0) > MOVING_STD)
+
+
+def _score_set(model: Model, takes: list[TakeArrays]) -> tuple[float, dict[str, float], np.ndarray]:
+    preds = model.predict(takes)
+    width = takes[0].targets.shape[1]
+    chans = moving(takes)
+    per = {model.rig.channels[j]: round(rmse(preds, takes, np.eye(width, dtype=bool)[j]), 5) for j in np.flatnonzero(chans)}
+    return round(rmse(preds, takes), 5), per, preds[0]
+
+
+def _external(models: dict[str, list[Model]], takes: list[TakeArrays], rig: Rig) -> dict[str, float]:
+    """Scores of every model whose rig shares channels with `rig`, on the shared lower-face channels."""
+    out = {}
+    for actor, ms in models.items():
+        for m in ms:
+            pairs = [(i, j) for i, j in mapping(m.rig, rig) if rig.regions[j] == "lower"]
+            if not pairs:
+                continue
+            src, dst = [i for i, _ in pairs], [j for _, j in pairs]
+            preds = []
+            for p in m.predict(takes):
+                full = np.zeros((len(p), rig.width), np.float32)
+                full[:, dst] = p[:, src]
+                preds.append(full)
+            chans = np.zeros(rig.width, bool)
+            chans[dst] = True
+            out[f"{actor}/{m.key}"] = round(rmse(preds, takes, chans), 5)
+    return out
 
 
 def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
-    """RMSE per model and held-out set, and the predictions used for the plots."""
-    results: dict[str, dict[str, float]] = {}
-    per_channel: dict[str, dict[str, dict[str, float]]] = {}
-    kept: dict = {}
-    test = {s: load_takes(shards, [s], "test") for s in SETS}
-    for actor, subsets in ACTORS.items():
-        for model_dir in sorted(p for p in (models / actor).glob("*") if (p / "summary.json").is_file()):
-            key = model_key(model_dir)
-            predict = predictor(model_dir)
-            for subset in subsets:
-                takes = test[subset]
-                if not takes:
-                    continue  # sets with no test takes are left out, not zero
-                preds = predict(takes)
-                chans = scored_channels(subset)
-                results.setdefault(key, {})[subset] = round(rmse(preds, takes, chans), 5)
-                names = C.names()
-                per_channel.setdefault(key, {})[subset] = {
-                    names[j]: round(rmse(preds, takes, np.eye(51, dtype=bool)[j]), 5)
-                    for j in range(51) if chans[j] and any(t.mask[:, j].any() for t in takes)}
-                kept.setdefault(subset, {"take": takes[0], "preds": {}})["preds"][key] = preds[0]
-    for key, row in results.items():
-        row["mean"] = round(float(np.mean([row[s] for s in SETS if s in row])), 5)
-    # takes of other subsets (e.g. a real capture added with add-take) are never trained on: score them all
-    import json as _json
+    """RMSE per model and held-out set (simulated and real sets apart), and the predictions used for the plots.
 
-    manifest = _json.loads((shards / "_manifest.json").read_text())
+    A set is scored on its rig's recorded channels by its own actor's models. Subsets of an actor with no
+    model (e.g. a real capture added with `--split test`) are scored whole by every model sharing channels.
+    """
+    manifest = read_manifest(shards)
+    trained = _models(models, manifest)
+    tables: dict[str, dict[str, dict[str, float]]] = {"simulated": {}, "real": {}}
+    per_channel: dict[str, dict[str, dict[str, float]]] = {}
     external: dict[str, dict[str, float]] = {}
-    lower = np.array([c.region == "lower" for c in C.channels()])
-    for subset in sorted(set(manifest["splits"]) - set(SETS)):
-        takes = load_takes(shards, [subset])
-        for actor in ACTORS:
-            for model_dir in sorted(p for p in (models / actor).glob("*") if (p / "summary.json").is_file()):
-                preds = predictor(model_dir)(takes)
-                external.setdefault(subset, {})[f"{actor}/{model_key(model_dir)}"] = round(rmse(preds, takes, lower), 5)
-    report = {"units": "0-1", "models": results, "per_channel": per_channel, "external": external,
-              "paper_table1_reference": PAPER_TABLE1,
-              "note": "RMSE over all valid frames of each set's held-out test takes, recorded channels only; F sets on lower-face channels."}
+    kept: dict = {}
+    for subset in _set_order(manifest["subsets"]):
+        rec = manifest["subsets"][subset]
+        rig = Rig.from_dict(manifest["rigs"][rec["rig"]], "shards manifest")
+        if rec["actor"] not in trained:
+            takes = load_takes(shards, [subset])
+            external[subset] = _external(trained, takes, rig) if takes else {}
+            continue
+        takes = load_takes(shards, [subset], "test")
+        if not takes:
+            continue  # sets with no test takes are left out, not zero
+        table = tables["simulated" if rec["simulated"] else "real"]
+        for m in trained[rec["actor"]]:
+            table.setdefault(m.key, {})[subset], per_channel.setdefault(m.key, {})[subset], first = _score_set(m, takes)
+            kept.setdefault(subset, {"take": takes[0], "rig": rig, "preds": {}})["preds"][m.key] = first
+    for table in tables.values():
+        for row in table.values():
+            row["mean"] = round(float(np.mean([v for k, v in row.items() if k != "mean"])), 5)
+    report = {"units": "0-1", "models": tables["simulated"], "real": tables["real"], "per_channel": per_channel,
+              "external": external, "subsets": manifest["subsets"], "paper_table1_reference": PAPER_TABLE1,
+              "note": "RMSE over all valid frames of each set's held-out test takes, on its rig's recorded channels "
+                      "(F sets record the lower face); per_channel lists the channels that move (truth std > 0.01)."}
     return report, kept
 
 
-def markdown(report: dict) -> str:
-    """Table 1's shape: rows are models, columns Mean then the sets; best per column in bold."""
-    models = report["models"]
-    cols = ["mean"] + [s for s in SETS if any(s in r for r in models.values())]
-    keys = [k for k in ROW_ORDER if k in models] + sorted(k for k in models if k not in ROW_ORDER)
-    best = {c: min((models[k][c] for k in keys if c in models[k]), default=None) for c in cols}
-    lines = ["# Held-out RMSE (0-1 scale)", "", "| Algorithm | " + " | ".join("Mean" if c == "mean" else c for c in cols) + " |",
-             "|---" * (len(cols) + 1) + "|"]
-    for k in keys:
-        cells = []
-        for c in cols:
-            v = models[k].get(c)
-            cells.append("-" if v is None else (f"**{v:.4f}**" if v == best[c] else f"{v:.4f}"))
-        lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
-    for subset, scores in (report.get("external") or {}).items():
-        lines += ["", f"## {subset}: takes never trained on (e.g. a real capture), lower-face channels", "",
-                  "| Model | RMSE |", "|---|---|"]
-        lines += [f"| {k} | {v:.4f} |" for k, v in sorted(scores.items(), key=lambda kv: kv[1])]
-    lines += ["", "F sets are scored on lower-face channels, M sets on the whole face; sets without test takes are left out.",
-              "", "## The paper's Table 1 (their data; for reference, not comparable)", "",
-              "| Algorithm | Mean | F1 | F2 | F3 | F4 | M1 | M2 |", "|---|---|---|---|---|---|---|---|"]
-    for k, row in PAPER_TABLE1.items():
-        lines.append(f"| {label(k)} | " + " | ".join(f"{row[c]:.4f}" for c in ("mean", *SETS)) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def plots(report: dict, kept: dict, models: Path, out: Path) -> list[Path]:
-    """rmse.png (grouped bars), per-set curve plots of one test take, and loss curves per trained network."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    written = []
-    res = report["models"]
-    keys = [k for k in ROW_ORDER if k in res] + sorted(k for k in res if k not in ROW_ORDER)
-    cols = [s for s in SETS if any(s in r for r in res.values())] + ["mean"]
-    fig, ax = plt.subplots(figsize=(9, 4))
-    width = 0.8 / max(len(keys), 1)
-    for i, k in enumerate(keys):
-        xs = [j + i * width for j, c in enumerate(cols) if c in res[k]]
-        ax.bar(xs, [res[k][c] for c in cols if c in res[k]], width, label=label(k))
-    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(cols))], ["Mean" if c == "mean" else c for c in cols])
-    ax.set_ylabel("RMSE (0-1)")
-    ax.set_title("Held-out RMSE per set")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "rmse.png", dpi=110)
-    plt.close(fig)
-    written.append(out / "rmse.png")
-    names = C.names()
-    for subset, info in kept.items():
-        take: TakeArrays = info["take"]
-        fig, axes = plt.subplots(len(PLOT_CHANNELS), 1, figsize=(10, 8), sharex=True)
-        t = np.arange(len(take.valid)) / 30
-        for ax, ch in zip(axes, PLOT_CHANNELS):
-            j = names.index(ch)
-            ax.set_ylabel(ch, fontsize=8)
-            if not take.mask[:, j].any():
-                ax.text(0.5, 0.5, f"{ch} not recorded in {subset}", transform=ax.transAxes, ha="center", fontsize=9)
-                continue
-            ax.plot(t, take.targets[:, j] / 100, color="black", lw=1.5, label="truth")
-            for k, p in info["preds"].items():
-                ax.plot(t, p[:, j], lw=0.9, label=label(k))
-        axes[0].legend(fontsize=7, ncol=4)
-        axes[0].set_title(f"{take.take}: predicted vs true")
-        axes[-1].set_xlabel("s")
-        fig.tight_layout()
-        path = out / f"curves_{subset}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
-    (out / "curves").mkdir(exist_ok=True)
-    from . import checkpoint as ckpt
-
-    for best in sorted(models.glob("*/*/best.pt")):
-        hist = ckpt.load(best)["history"]
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-        ax.plot(range(1, len(hist["train"]) + 1), hist["train"], label="train loss")
-        ax2 = ax.twinx()
-        ax2.plot(range(1, len(hist["val"]) + 1), hist["val"], color="C1", label="validation RMSE")
-        ax.set_xlabel("epoch")
-        ax.set_title(f"{best.parent.parent.name}/{best.parent.name}")
-        fig.legend(fontsize=8)
-        fig.tight_layout()
-        path = out / "curves" / f"{best.parent.parent.name}_{best.parent.name}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
-    return written
-
-
-def preview(kept: dict, report: dict, aligned: Path, out: Path, seconds: float = 20.0) -> Path | None:
-    """A test take rendered twice, truth beside the best model's prediction, with its audio muxed."""
-    import tempfile
-
-    import imageio_ffmpeg
-
-    from capture.sim.render import render_rgb
-    from dataset.audio import read_mono, write_pcm16
-
-    if not kept:
-        return None
-    subset = next(s for s in ("M1", "M2", "F1", "F2", "F3", "F4") if s in kept)
-    info = kept[subset]
-    res = report["models"]
-    best = min((k for k in info["preds"] if subset in res.get(k, {})), key=lambda k: res[k][subset])
-    take: TakeArrays = info["take"]
-    n = min(len(take.valid), int(seconds * 30))
-    audio, rate = read_mono(aligned / take.take / "audio.wav")
-    path = out / "preview.mp4"
-    head = np.zeros(6, np.float32)
-    with tempfile.TemporaryDirectory() as tmp:
-        wav = Path(tmp) / "a.wav"
-        write_pcm16(wav, audio[: n * 1470], rate)
-        writer = imageio_ffmpeg.write_frames(str(path), (640, 240), fps=30, audio_path=str(wav), audio_codec="aac",
-                                             macro_block_size=8, quality=7)
-        writer.send(None)
-        import cv2
-
-        for k in range(n):
-            truth = render_rgb(take.targets[k], head)
-            pred = render_rgb(info["preds"][best][k] * 100, head)
-            cv2.putText(truth, "truth", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-            cv2.putText(pred, label(best), (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-            writer.send(np.ascontiguousarray(np.concatenate([truth, pred], axis=1)[:, :, ::-1]))
-        writer.close()
-    return path
+def _set_order(subsets: dict) -> list[str]:
+    return [s for s in SETS if s in subsets] + sorted(s for s in subsets if s not in SETS)
 
 
 def run(params: dict, ctx) -> None:
     """Pipeline stage: write reports/rmse.{md,json,png}, curve plots, loss curves and preview.mp4."""
     models, shards, aligned = ctx.deps[0], ctx.deps[1], ctx.deps[2]
     out = ctx.outs[0]
+    from .report import markdown, plots, preview
+
     report, kept = evaluate(shards, models)
     (out / "rmse.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     (out / "rmse.md").write_text(markdown(report), encoding="utf-8")

@@ -13,7 +13,7 @@ from .infer import Animator
 
 
 class Exported(torch.nn.Module):
-    """Raw 64 x 39 MFCC windows in, 51 blendshapes (0-1, clamped) out."""
+    """Raw 64 x 39 MFCC windows in, the rig's channels (0-1, clamped) out."""
 
     def __init__(self, animator: Animator) -> None:
         super().__init__()
@@ -22,8 +22,24 @@ class Exported(torch.nn.Module):
         self.register_buffer("std", animator.std.clone())
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
-        """(batch, 64, 39) to (batch, 51)."""
+        """(batch, 64, 39) to (batch, channels)."""
         return self.net((windows - self.mean) / self.std).clamp(0, 1)
+
+
+def _label(path: Path, animator: Animator) -> None:
+    """Name the output's channels in the model's metadata (`a2f.channels`, a JSON list in output order)."""
+    import json
+
+    import onnx
+
+    model = onnx.load(str(path))
+    meta = {"a2f.rig": animator.rig.name, "a2f.channels": json.dumps(list(animator.rig.channels)),
+            "a2f.features": json.dumps({"window_frames": animator.params.window_frames, "dim": animator.params.dim})}
+    for key, value in meta.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    model.graph.doc_string = f"a2f {animator.kind}: MFCC windows -> {animator.rig.width} channels of rig {animator.rig.name}"
+    onnx.save(model, str(path))
 
 
 def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
@@ -42,6 +58,7 @@ def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
         torch.onnx.export(module, (sample,), str(tmp), input_names=["windows"], output_names=["blendshapes"],
                           dynamic_axes={"windows": {0: "batch"}, "blendshapes": {0: "batch"}}, opset_version=17,
                           dynamo=False)
+    _label(tmp, animator)
     session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
     worst = 0.0
     for batch in (1, 8, 33):

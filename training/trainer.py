@@ -18,9 +18,6 @@ from . import checkpoint as ckpt
 from .losses import total_loss
 from .models.nets import build
 
-ACTORS = {"F": ("F1", "F2", "F3", "F4"), "M": ("M1", "M2")}
-
-
 @dataclass
 class TrainConfig:
     """One training run (a profile in params.yaml, plus the model)."""
@@ -46,7 +43,7 @@ def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
 
 def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Tensor, std: torch.Tensor,
                   batch: int = 512) -> list[np.ndarray]:
-    """(frames, 51) predictions on the 0-1 scale for every frame of each take."""
+    """(frames, channels) predictions on the 0-1 scale for every frame of each take."""
     net.eval()
     out = []
     dev = mean.device
@@ -57,7 +54,7 @@ def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Ten
             for lo in range(0, len(ds), batch):
                 x, _, _ = ds.__getitems__(list(range(lo, min(lo + batch, len(ds)))))
                 preds.append(net((x.to(dev) - mean) / std).cpu())
-            out.append(torch.cat(preds).numpy() if preds else np.zeros((0, 51), np.float32))
+            out.append(torch.cat(preds).numpy() if preds else np.zeros((0, t.targets.shape[1]), np.float32))
     net.train()
     return out
 
@@ -97,11 +94,12 @@ def device_for(rank: int) -> torch.device:
 
 def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
           progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
-          stop_after_epochs: int | None = None) -> dict:
+          stop_after_epochs: int | None = None, meta: dict | None = None) -> dict:
     """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
 
     `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
-    resumes where it was and ends as an uninterrupted one would (CPU, same seed).
+    resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
+    the feature params of the shards) is stored in every checkpoint, for inference and export.
     """
     rank, world = _dist()
     device = device_for(rank)
@@ -110,7 +108,8 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     if device.type == "cpu":
         torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
-    net = build(cfg.model, dim, cfg.hidden)
+    width = train_takes[0].targets.shape[1]
+    net = build(cfg.model, dim, cfg.hidden, width)
     mean, std = feature_stats(train_takes)
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
     last = out / "last.pt"
@@ -171,7 +170,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
         cpu_state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
         record = {"config": asdict(cfg), "kind": cfg.model, "model": cpu_state, "optimizer": opt.state_dict(),
                   "rng": torch.get_rng_state(), "feat_mean": mean, "feat_std": std,
-                  "recorded": torch.from_numpy(recorded), **state}
+                  "recorded": torch.from_numpy(recorded), **(meta or {}), **state}
         if rank == 0:
             ckpt.save(last, record)
             if improved:

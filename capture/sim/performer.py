@@ -14,14 +14,15 @@ from .script import script
 from .speech import Espeak, Voice
 from .visemes import Segment, coarticulate, is_stressed
 
-# Voices and speaking styles per data set: the paper's female actor reads F1-F4, the male actor M1-M2.
+# The performers the simulator can play, per data set: voice, speaking style and the face region its
+# solver exports (the paper's female actor reads F1-F4, lower face; the male actor M1-M2, whole face).
 ACTORS = {
-    "F1": ("actor-f", Voice("en-us+f3", 165, 62, 55), 1.00, 0.035),
-    "F2": ("actor-f", Voice("en-us+f3", 150, 58, 65), 1.05, 0.035),
-    "F3": ("actor-f", Voice("en-us+f3", 175, 66, 50), 0.95, 0.035),
-    "F4": ("actor-f", Voice("en-us+f3", 158, 60, 70), 1.00, 0.035),
-    "M1": ("actor-m", Voice("en-us+m3", 155, 38, 50), 0.90, 0.045),
-    "M2": ("actor-m", Voice("en-us+m3", 145, 34, 60), 0.90, 0.045),
+    "F1": ("F", Voice("en-us+f3", 165, 62, 55), 1.00, 0.035, "lower"),
+    "F2": ("F", Voice("en-us+f3", 150, 58, 65), 1.05, 0.035, "lower"),
+    "F3": ("F", Voice("en-us+f3", 175, 66, 50), 0.95, 0.035, "lower"),
+    "F4": ("F", Voice("en-us+f3", 158, 60, 70), 1.00, 0.035, "lower"),
+    "M1": ("M", Voice("en-us+m3", 155, 38, 50), 0.90, 0.045, "full"),
+    "M2": ("M", Voice("en-us+m3", 145, 34, 60), 0.90, 0.045, "full"),
 }
 AUDIO_RATE = 48000  # the simulated rig's host microphone
 
@@ -96,8 +97,7 @@ def perform(subset: str, take_index: int, seconds: float, seed: int, faults: Fau
     if subset not in ACTORS:
         raise ValueError(f"unknown subset {subset!r} (expected one of {', '.join(ACTORS)})")
     rng = np.random.default_rng(_seed(seed, subset, take_index))
-    actor, voice, gain, lead = ACTORS[subset]
-    face_region = "lower" if subset.startswith("F") else "full"
+    actor, voice, gain, lead, face_region = ACTORS[subset]
     take_id = f"sim-{take_index:03d}"
 
     speech, rate, segments, sentences = speak(subset, seconds, seed, take_index)

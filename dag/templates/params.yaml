@@ -1,4 +1,17 @@
 # Parameters read by the stages of pipelines.yaml (a stage reruns when a param it lists changes).
+catalog:
+  # Who is in the data, on which rig, recording which part of the face. `a2f add-take` registers new subsets
+  # (and rigs declared from a channel file) in catalog.yaml beside this file; declare them here to fix them.
+  # Built-in rigs: faceshift51 (Faceshift's 51, 0-100) and arkit52 (ARKit's 52 in Live Link Face's order, 0-1).
+  # A rig of your own: NAME: {channels: FILE or [names], mouth: [channels that open the mouth], regions: {CHANNEL: upper}, scale: 1}
+  rigs: {}
+  subsets:                  # the paper's data sets: F1-F4 (female actor, lower face), M1-M2 (male actor, whole face)
+    F1: {actor: F, rig: faceshift51, face_region: lower}
+    F2: {actor: F, rig: faceshift51, face_region: lower}
+    F3: {actor: F, rig: faceshift51, face_region: lower}
+    F4: {actor: F, rig: faceshift51, face_region: lower}
+    M1: {actor: M, rig: faceshift51, face_region: full}
+    M2: {actor: M, rig: faceshift51, face_region: full}
 capture:
   seed: 1
   take_seconds: 45          # length of each simulated take
@@ -31,13 +44,16 @@ split:
   test: 0.2
 train:
   profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
-  # one item per model: ACTOR/MODEL with ACTOR F (trained on F1-F4) or M (M1-M2); for the paper profile use
-  # bilstm_attn_128, bilstm_attn_256, bilstm_attn_512 and lstm_256
-  models: [F/mean_pose, F/hmm, F/lstm_32, F/bilstm_attn_32, M/mean_pose, M/hmm, M/lstm_32, M/bilstm_attn_32]
+  # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found
+  # in the takes (one not pinned to validation/test) gets the profile's `models`. An actor trains on its subsets.
+  models: []
+  actors: {}                # per-actor settings over the profile's, e.g. {FG: {epochs: 60}}
   profiles:
     demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
-           hmm: {states: 12, components: 8, audio_features: 13}}
+           hmm: {states: 12, components: 8, audio_features: 13},
+           models: [mean_pose, hmm, lstm_32, bilstm_attn_32]}
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
-            hmm: {states: 24, components: 12, audio_features: 13}}
+            hmm: {states: 24, components: 12, audio_features: 13},
+            models: [mean_pose, hmm, lstm_256, bilstm_attn_128, bilstm_attn_256, bilstm_attn_512]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)

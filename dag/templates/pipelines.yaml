@@ -14,7 +14,7 @@ stages:
     deps: ["fixtures/${item}/"]
     outs: ["raw/${item}/"]
   import:
-    desc: the take's solver export (Faceshift-style or Live Link Face CSV) as a canonical 51-channel table
+    desc: the take's solver export (Faceshift-style or Live Link Face CSV, or a names + matrix pair) as a table in its rig's channel order
     call: dataset.importer:run
     foreach: {glob: "raw/*/*/"}
     deps: ["raw/${item}/"]
@@ -41,14 +41,14 @@ stages:
     params: [features, split]
     outs: [shards/]
   train:
-    desc: one model per actor and kind (F trained on F1-F4, M on M1-M2), early-stopped on validation takes
+    desc: one model per actor and kind (each actor's subsets, as the catalog declares them), early-stopped on validation takes
     call: training.stage:run
-    foreach: {param: train.models}
+    foreach: {call: "training.items:train_items"}
     deps: [shards/]
-    params: [train.profile, train.profiles]
+    params: [train.profile, train.profiles, train.actors]
     outs: ["models/${item}/"]
   evaluate:
-    desc: held-out RMSE per set and model in Table 1's shape, plots, loss curves and a preview video
+    desc: held-out RMSE per set and model in Table 1's shape (simulated and real speech apart), plots, loss curves and a preview video
     call: training.evaluate:run
     deps: [models/, shards/, aligned/]
     params: [evaluate]

@@ -111,11 +111,11 @@ def test_capture_killed_mid_take_is_recoverable_losing_at_most_the_last_frame(re
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "capture", "--replay", str(fixture), "--out", str(out),
                              "--realtime"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    depth_log = out / "journal" / "depth.bin"
+    logs = (out / "journal" / "rgb.bin", out / "journal" / "depth.bin")
     deadline = time.monotonic() + 60
-    while not (depth_log.exists() and depth_log.stat().st_size > 60 * 38_000):
+    while not all(log.exists() and _records(log) >= 60 for log in logs):  # both streams past 60 frames
         assert time.monotonic() < deadline and proc.poll() is None, "capture never got going"
-        time.sleep(0.02)
+        time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert Session.read(out).state == "recording"

@@ -83,7 +83,7 @@ J = 9 + C.index_of("JawOpen")  # timestamp, frame, tracking, 6 head pose columns
 BAD = {
     "missing time column": (lambda r: [row.__setitem__(0, "x") if i == 0 else None for i, row in enumerate(r)],
                             "line 1: no time column"),
-    "unknown name": (lambda r: r[0].__setitem__(J, "JawOpn"), f"line 1, column {J + 1}: unknown blendshape name 'JawOpn' (did you mean 'JawOpen'?)"),
+    "unknown name": (lambda r: r[0].__setitem__(J, "JawOpn"), f"line 1, column {J + 1}: unknown channel name 'JawOpn' for rig faceshift51 (did you mean 'JawOpen'?)"),
     "non-numeric": (lambda r: r[5].__setitem__(J, "abc"), "line 6, column JawOpen: 'abc' is not a number"),
     "non-finite": (lambda r: r[7].__setitem__(J, "inf"), "line 8, column JawOpen: non-finite value inf"),
     "non-monotonic": (lambda r: r[9].__setitem__(0, "1.0"), "line 10, column timestamp: earlier than the line before"),

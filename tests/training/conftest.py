@@ -9,28 +9,38 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from dataset.schema import fixed_list, shard_schema
+from capture.rigs import builtin
+from dataset.schema import SHARD_VERSION, fixed_list, shard_schema
 
 
 def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2), ("validation", 1), ("test", 1)),
-                      frames=240, seed=0):
-    """shards/subset=S/split=P/part-00000.parquet with learnable targets, and its manifest."""
+                      frames=240, seed=0, rig=None, actor=None):
+    """shards/subset=S/split=P/part-00000.parquet with learnable targets, and its manifest.
+
+    Faceshift's 51 by default (F* subsets record the lower face, actor F; M* the whole face, actor M).
+    """
     rng = np.random.default_rng(seed)
-    manifest = {"schema_version": 1, "feature_dim": 39, "features": {}, "splits": {}, "rows": {}, "files": {}}
+    rig = rig or builtin("faceshift51")
+    width = rig.width
+    manifest = {"schema_version": SHARD_VERSION, "feature_dim": 39, "features": {}, "splits": {}, "rows": {}, "files": {},
+                "subsets": {}, "rigs": {rig.name: rig.to_dict()}}
     for subset in subsets:
+        lower = rig.name == "faceshift51" and subset.startswith("F")
+        manifest["subsets"][subset] = {"actor": actor or subset[0], "rig": rig.name,
+                                       "face_region": "lower" if lower else "full", "simulated": True}
         for split, count in takes_per_split:
             tables = []
             for i in range(count):
                 take = f"{subset}/{split}-{i}"
                 latent = np.cumsum(rng.normal(0, 0.3, (frames, 4)), axis=0)
                 feats = (latent @ rng.normal(0, 1, (4, 39)) + rng.normal(0, 0.1, (frames, 39))).astype(np.float32)
-                targets = (50 + 40 * np.tanh(latent @ rng.normal(0, 0.5, (4, 51)))).astype(np.float32)
-                mask = np.ones((frames, 51), bool)
-                mask[:, :19] = not subset.startswith("F")
+                targets = (50 + 40 * np.tanh(latent @ rng.normal(0, 0.5, (4, width)))).astype(np.float32)
+                mask = np.broadcast_to(np.array(rig.recorded("lower" if lower else "full")), (frames, width))
                 tables.append(pa.table({
                     "take": pa.array([take] * frames), "frame": pa.array(np.arange(frames)),
                     "time": pa.array(np.arange(frames) / 30.0), "mfcc": fixed_list(feats, 39, pa.float32()),
-                    "blendshapes": fixed_list(targets, 51, pa.float32()), "mask": fixed_list(mask, 51, pa.bool_()),
+                    "blendshapes": fixed_list(targets, width, pa.float32()).cast(pa.list_(pa.float32())),
+                    "mask": fixed_list(mask, width, pa.bool_()).cast(pa.list_(pa.bool_())),
                     "valid": pa.array(np.ones(frames, bool))}, schema=shard_schema(39)))
                 manifest["splits"].setdefault(subset, {}).setdefault(split, []).append(take)
             folder = root / f"subset={subset}" / f"split={split}"

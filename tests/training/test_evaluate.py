@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 
 from tests.training.conftest import write_tiny_shards
-from training.evaluate import evaluate, markdown, plots
+from training.evaluate import evaluate
+from training.report import markdown, plots
 from training.stage import fit_item
 
 DEMO = {"epochs": 1, "lr": 0.003, "batch_runs": 2, "run_length": 10, "threads": 1, "max_runs_per_epoch": 4,

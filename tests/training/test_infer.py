@@ -69,3 +69,15 @@ def test_bad_checkpoint_is_one_line(tmp_path, shared):
     bad.write_bytes(b"not a checkpoint")
     proc = a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(bad), "-o", str(tmp_path / "o.csv"))
     assert proc.returncode == 2 and "not a readable a2f checkpoint" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_livelink_header_is_the_apps_own(checkpoint, shared, tmp_path):
+    """Readers in the field take Live Link columns by position: our header must be a real export's, byte for byte."""
+    out = tmp_path / "anim.csv"
+    a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(checkpoint), "-o", str(out), "--format", "livelink",
+        check=True)
+    real = (shared / "data/livelink-neurosync/testset.csv").read_bytes().split(b"\n", 1)[0].rstrip(b"\r")
+    ours = out.read_bytes().split(b"\n", 1)[0]
+    assert ours == real
+    row = out.read_text().splitlines()[1].split(",")
+    assert len(row) == len(ours.split(b",")) and row[1] == "61"

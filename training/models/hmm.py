@@ -27,13 +27,14 @@ class HMMBaseline:
     audio_mean: np.ndarray  # audio features are standardised before fitting
     audio_std: np.ndarray
     pca_mean: np.ndarray
-    pca_basis: np.ndarray  # (components, 51)
+    pca_basis: np.ndarray  # (components, channels)
     smooth_frames: float
+    channels: np.ndarray | None = None  # the rig's channel names, as saved
 
     @classmethod
     def fit(cls, audio: np.ndarray, visual: np.ndarray, lengths: list[int], n_states: int = 12,
             n_components: int = 8, smooth_frames: float = 1.5, seed: int = 0, n_iter: int = 15) -> "HMMBaseline":
-        """Fit on per-frame audio features (n, a) and visual targets (n, 51) of takes of `lengths`."""
+        """Fit on per-frame audio features (n, a) and visual targets (n, channels) of takes of `lengths`."""
         from hmmlearn.hmm import GaussianHMM
 
         a_mean, a_std = audio.mean(axis=0), audio.std(axis=0) + 1e-6
@@ -52,7 +53,7 @@ class HMMBaseline:
                    smooth_frames)
 
     def predict(self, audio: np.ndarray) -> np.ndarray:
-        """(n, 51) visual prediction for one take's audio features (n, a)."""
+        """(n, channels) visual prediction for one take's audio features (n, a)."""
         from hmmlearn.hmm import GaussianHMM
         from scipy.ndimage import gaussian_filter1d
 
@@ -75,9 +76,9 @@ class HMMBaseline:
             out = gaussian_filter1d(out, self.smooth_frames, axis=0, mode="nearest")
         return out @ self.pca_basis + self.pca_mean
 
-    def save(self, path) -> None:
-        """Write as .npz (arrays only)."""
-        np.savez(path, startprob=self.startprob, transmat=self.transmat, means=self.means, covars=self.covars,
+    def save(self, path, channels: np.ndarray) -> None:
+        """Write as .npz (arrays only), with the rig's channel names."""
+        np.savez(path, channels=channels, startprob=self.startprob, transmat=self.transmat, means=self.means, covars=self.covars,
                  n_audio=self.n_audio, audio_mean=self.audio_mean, audio_std=self.audio_std, pca_mean=self.pca_mean, pca_basis=self.pca_basis, smooth_frames=self.smooth_frames)
 
     @classmethod
@@ -86,4 +87,4 @@ class HMMBaseline:
         with np.load(path, allow_pickle=False) as z:
             return cls(z["startprob"], z["transmat"], z["means"], z["covars"], int(z["n_audio"]), z["audio_mean"],
                        z["audio_std"], z["pca_mean"],
-                       z["pca_basis"], float(z["smooth_frames"]))
+                       z["pca_basis"], float(z["smooth_frames"]), z["channels"] if "channels" in z.files else None)

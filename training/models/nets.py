@@ -47,7 +47,7 @@ class BiLSTMAttention(nn.Module):
             self.position = nn.Parameter(-0.5 * (t / 4.0) ** 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(batch, 64, features) windows to (batch, 51) blendshapes on the 0-1 scale."""
+        """(batch, 64, features) windows to (batch, channels) on the 0-1 scale."""
         h, _ = self.lstm(x)  # (B, T, 2H)
         scores = self.attn(torch.tanh(h)).squeeze(-1)
         if self.position is not None:
@@ -67,15 +67,15 @@ class StackedBiLSTM(nn.Module):
         gaussian_init(self)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(batch, 64, features) to (batch, 51)."""
+        """(batch, 64, features) to (batch, channels)."""
         h, _ = self.lstm(x)
         return self.head(h[:, x.shape[1] // 2])
 
 
-def build(kind: str, n_features: int, hidden: int) -> nn.Module:
-    """A network by model kind: 'bilstm_attn' or 'lstm'."""
+def build(kind: str, n_features: int, hidden: int, n_out: int = 51) -> nn.Module:
+    """A network by model kind, 'bilstm_attn' or 'lstm', with `n_out` outputs (the rig's channels)."""
     if kind == "bilstm_attn":
-        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2))
+        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2), n_out=n_out)
     if kind == "lstm":
-        return StackedBiLSTM(n_features, hidden)
+        return StackedBiLSTM(n_features, hidden, n_out=n_out)
     raise ValueError(f"unknown network kind {kind!r}")

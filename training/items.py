@@ -1,0 +1,69 @@
+"""Which models the `train` stage fits: ACTOR/MODEL items, by default every actor found in the workspace's takes."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+_MODEL = re.compile(r"^(?P<model>mean_pose|hmm|lstm|bilstm_attn)(?:_(?P<hidden>\d+))?$")
+_ACTOR = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+MODELS_HELP = "mean_pose, hmm, lstm_H, bilstm_attn_H"
+
+
+def parse_item(item: str) -> tuple[str, str, int | None]:
+    """Actor, model kind and hidden size of an item like 'F/bilstm_attn_256'."""
+    actor, _, model = (item or "").partition("/")
+    m = _MODEL.match(model)
+    if not _ACTOR.match(actor) or not m:
+        raise ValueError(f"params.yaml: train.models: '{item}' is not ACTOR/MODEL (MODEL: {MODELS_HELP})")
+    hidden = int(m.group("hidden")) if m.group("hidden") else None
+    if m.group("model") in ("lstm", "bilstm_attn") and hidden is None:
+        raise ValueError(f"params.yaml: train.models: '{item}' needs a hidden size, e.g. {item}_256")
+    return actor, m.group("model"), hidden
+
+
+def profile(params: dict[str, Any], actor: str | None = None) -> dict[str, Any]:
+    """The active training profile's settings, with the actor's overrides (train.actors.ACTOR) on top."""
+    cfg = params["train"]
+    name = cfg["profile"]
+    profiles = cfg.get("profiles") or {}
+    if name not in profiles:
+        raise ValueError(f"params.yaml: train.profile: '{name}' is not one of {', '.join(profiles)}")
+    settings = dict(profiles[name])
+    extra = ((cfg.get("actors") or {}).get(actor) or {}) if actor else {}
+    if not isinstance(extra, dict):
+        raise ValueError(f"params.yaml: train.actors.{actor}: expected a mapping of settings")
+    return {**settings, **extra}
+
+
+def actors(root: Path) -> list[str]:
+    """Actors of the workspace's takes (raw/*/*/session.json) that have a take not pinned to validation or test."""
+    found: dict[str, bool] = {}
+    for path in sorted((root / "raw").glob("*/*/session.json")):
+        if any(p.startswith(".") for p in path.relative_to(root).parts):
+            continue
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            actor, split = str(doc["actor_id"]), doc.get("split")
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # the import stage reports unreadable records
+        found[actor] = found.get(actor, False) or split in (None, "train")
+    return sorted(a for a, trainable in found.items() if trainable)
+
+
+def train_items(params: dict[str, Any], root: Path) -> list[str]:
+    """Items of the train stage: `train.models` entries (ACTOR/MODEL, or MODEL for every actor), else every actor x the profile's models."""
+    listed = list(params["train"].get("models") or [])
+    if not listed:
+        listed = list(profile(params).get("models") or [])
+    found = actors(root)
+    out: list[str] = []
+    for entry in listed:
+        names = [str(entry)] if "/" in str(entry) else [f"{a}/{entry}" for a in found]
+        for name in names:
+            parse_item(name)
+            if name not in out:
+                out.append(name)
+    return out

@@ -1,0 +1,205 @@
+"""What people look at: the Markdown tables, the plots and the preview video of an evaluation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dataset.loader import TakeArrays
+
+from .evaluate import PAPER_TABLE1, ROW_ORDER, SETS, label
+
+PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
+
+
+def _keys(models: dict) -> list[str]:
+    return [k for k in ROW_ORDER if k in models] + sorted(k for k in models if k not in ROW_ORDER)
+
+
+def _cols(models: dict) -> list[str]:
+    sets = {c for r in models.values() for c in r if c != "mean"}
+    return ["mean"] + [s for s in SETS if s in sets] + sorted(sets - set(SETS))
+
+
+def table(models: dict) -> list[str]:
+    """Rows are models, columns Mean then the sets; best per column in bold."""
+    cols, keys = _cols(models), _keys(models)
+    best = {c: min((models[k][c] for k in keys if c in models[k]), default=None) for c in cols}
+    lines = ["| Algorithm | " + " | ".join("Mean" if c == "mean" else c for c in cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for k in keys:
+        cells = []
+        for c in cols:
+            v = models[k].get(c)
+            cells.append("-" if v is None else (f"**{v:.4f}**" if v == best[c] else f"{v:.4f}"))
+        lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _gain_lines(models: dict) -> list[str]:
+    if "mean_pose" not in models:
+        return []
+    base = models["mean_pose"]["mean"]
+    return ["", "Below the mean pose: " + ", ".join(f"{label(k)} {100 * (1 - r['mean'] / base):+.1f} %"
+                                                   for k, r in sorted(models.items()) if k != "mean_pose") + "."]
+
+
+def per_channel_lines(report: dict, subset: str) -> list[str]:
+    """Per-channel RMSE of the channels that move on a set's test takes, one column per model."""
+    keys = [k for k in _keys(report["per_channel"]) if subset in report["per_channel"][k]]
+    if not keys:
+        return []
+    chans = list(report["per_channel"][keys[0]][subset])
+    lines = [f"### {subset}: channels that move on the test takes", "",
+             "| Channel | " + " | ".join(label(k) for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    for ch in chans:
+        row = [report["per_channel"][k][subset].get(ch) for k in keys]
+        best = min(v for v in row if v is not None)
+        lines.append(f"| {ch} | " + " | ".join(f"**{v:.4f}**" if v == best else f"{v:.4f}" for v in row) + " |")
+    return lines + [""]
+
+
+def markdown(report: dict) -> str:
+    """reports/rmse.md: the simulated Table 1, the real-speech table, per-channel figures, never-trained sets, the paper's."""
+    lines = ["# Held-out RMSE (0-1 scale)", ""]
+    if report["models"]:
+        lines += ["## Simulated sessions (Table 1's shape)", ""] + table(report["models"]) + _gain_lines(report["models"])
+        lines += ["", "F sets record the lower face, M sets the whole face; each set is scored on its recorded channels; "
+                  "sets without test takes are left out.", ""]
+    if report.get("real"):
+        lines += ["## Real speech (held-out takes, all of each rig's channels)", ""] + table(report["real"])
+        lines += _gain_lines(report["real"]) + [""]
+        for subset in sorted({s for r in report["real"].values() for s in r if s != "mean"}):
+            lines += per_channel_lines(report, subset)
+    for subset, scores in (report.get("external") or {}).items():
+        lines += ["", f"## {subset}: takes never trained on (e.g. a real capture), lower-face channels shared with each model's rig", "",
+                  "| Model | RMSE |", "|---|---|"]
+        lines += [f"| {k} | {v:.4f} |" for k, v in sorted(scores.items(), key=lambda kv: kv[1])]
+    lines += ["", "## The paper's Table 1 (their data; for reference, not comparable)", "",
+              "| Algorithm | Mean | F1 | F2 | F3 | F4 | M1 | M2 |", "|---|---|---|---|---|---|---|---|"]
+    for k, row in PAPER_TABLE1.items():
+        lines.append(f"| {label(k)} | " + " | ".join(f"{row[c]:.4f}" for c in ("mean", *SETS)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _bars(res: dict, path: Path, title: str) -> Path:
+    import matplotlib.pyplot as plt
+
+    keys, cols = _keys(res), _cols(res)[1:] + ["mean"]
+    fig, ax = plt.subplots(figsize=(9, 4))
+    width = 0.8 / max(len(keys), 1)
+    for i, k in enumerate(keys):
+        xs = [j + i * width for j, c in enumerate(cols) if c in res[k]]
+        ax.bar(xs, [res[k][c] for c in cols if c in res[k]], width, label=label(k))
+    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(cols))], ["Mean" if c == "mean" else c for c in cols])
+    ax.set_ylabel("RMSE (0-1)")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def mouth_channels(take: TakeArrays, rig, n: int = PLOTTED_MOUTH) -> list[int]:
+    """The `n` lower-face channels of a take that move most (truth std), most active first."""
+    std = np.where(take.mask.any(axis=0) & (np.array(rig.regions) == "lower"), (take.targets[take.valid] / 100).std(axis=0), -1)
+    return [int(j) for j in np.argsort(-std, kind="stable")[:n] if std[j] > 0]
+
+
+def _curves(subset: str, info: dict, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    take: TakeArrays = info["take"]
+    chans = mouth_channels(take, info["rig"]) or [0]
+    fig, axes = plt.subplots(len(chans), 1, figsize=(10, 2.4 * len(chans) + 0.8), sharex=True, squeeze=False)
+    t = np.arange(len(take.valid)) / 30
+    for ax, j in zip(axes[:, 0], chans):
+        ax.set_ylabel(info["rig"].channels[j], fontsize=8)
+        ax.plot(t, take.targets[:, j] / 100, color="black", lw=1.5, label="truth")
+        for k, p in info["preds"].items():
+            ax.plot(t, p[:, j], lw=0.9, label=label(k))
+    axes[0, 0].legend(fontsize=7, ncol=5)
+    axes[0, 0].set_title(f"{take.take} (held out): truth and each model, the {len(chans)} most active mouth channels")
+    axes[-1, 0].set_xlabel("s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _loss_curves(models: Path, out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from . import checkpoint as ckpt
+
+    written = []
+    (out / "curves").mkdir(exist_ok=True)
+    for best in sorted(models.glob("*/*/best.pt")):
+        hist = ckpt.load(best)["history"]
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.plot(range(1, len(hist["train"]) + 1), hist["train"], label="train loss")
+        ax2 = ax.twinx()
+        ax2.plot(range(1, len(hist["val"]) + 1), hist["val"], color="C1", label="validation RMSE")
+        ax.set_xlabel("epoch")
+        ax.set_title(f"{best.parent.parent.name}/{best.parent.name}")
+        fig.legend(fontsize=8)
+        fig.tight_layout()
+        path = out / "curves" / f"{best.parent.parent.name}_{best.parent.name}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def plots(report: dict, kept: dict, models: Path, out: Path) -> list[Path]:
+    """rmse.png (and rmse_real.png), per-set curve plots of one held-out take, and loss curves per trained network."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    written = []
+    if report["models"]:
+        written.append(_bars(report["models"], out / "rmse.png", "Held-out RMSE per set (simulated sessions)"))
+    if report.get("real"):
+        written.append(_bars(report["real"], out / "rmse_real.png", "Held-out RMSE per set (real speech)"))
+    for subset, info in kept.items():
+        written.append(_curves(subset, info, out / f"curves_{subset}.png"))
+    return written + _loss_curves(models, out)
+
+
+def preview(kept: dict, report: dict, aligned: Path, out: Path, seconds: float = 20.0) -> Path | None:
+    """A held-out take of a Faceshift-rig set rendered twice, truth beside the best model, with its audio muxed."""
+    import tempfile
+
+    import cv2
+    import imageio_ffmpeg
+
+    from capture.sim.render import render_rgb
+    from dataset.audio import read_mono, write_pcm16
+
+    tables = {**report.get("real", {}), **report["models"]}
+    order = [s for s in ("M1", "M2", "F1", "F2", "F3", "F4") if s in kept] + sorted(s for s in kept if s not in SETS)
+    subset = next((s for s in order if kept[s]["rig"].name == "faceshift51"), None)  # the renderer draws Faceshift's 51
+    if subset is None:
+        return None
+    info = kept[subset]
+    best = min((k for k in info["preds"] if subset in tables.get(k, {})), key=lambda k: tables[k][subset])
+    take: TakeArrays = info["take"]
+    n = min(len(take.valid), int(seconds * 30))
+    audio, rate = read_mono(aligned / take.take / "audio.wav")
+    path = out / "preview.mp4"
+    head = np.zeros(6, np.float32)
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = Path(tmp) / "a.wav"
+        write_pcm16(wav, audio[: n * 1470], rate)
+        writer = imageio_ffmpeg.write_frames(str(path), (640, 240), fps=30, audio_path=str(wav), audio_codec="aac",
+                                             macro_block_size=8, quality=7)
+        writer.send(None)
+        for k in range(n):
+            truth = render_rgb(take.targets[k], head)
+            pred = render_rgb(info["preds"][best][k] * 100, head)
+            cv2.putText(truth, "truth", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+            cv2.putText(pred, label(best), (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+            writer.send(np.ascontiguousarray(np.concatenate([truth, pred], axis=1)[:, :, ::-1]))
+        writer.close()
+    return path
