@@ -16,11 +16,19 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 REAL := ../shared/data/livelink-neurosync
+FG := ../shared/data/facegood-1114
+FG_MOUTH := mouth_suck_dl,mouth_lowerLipDepress_l,mouth_lowerLipDepress_r
 
 demo: $(STAMP)
-	@# the real Live Link capture, when present, as subset LL: never trained on, scored in the report
+	@# the real Live Link capture, when present, as subset LL (rig arkit52): pinned to test, never trained on
 	@if [ -f $(REAL)/testset.csv ] && [ ! -d raw/LL/neurosync ]; then \
-	  $(A2F) -C . add-take --solver $(REAL)/testset.csv --audio $(REAL)/audio.wav --subset LL --take neurosync; fi
+	  $(A2F) -C . add-take --solver $(REAL)/testset.csv --audio $(REAL)/audio.wav --subset LL --actor LL \
+	    --rig arkit52 --split test --take neurosync; fi
+	@# the five FACEGOOD takes, when present, as subset FG of actor FG on their own 116-control rig
+	@for n in 1 2 3 4 5; do if [ -f $(FG)/bs_value/bs_value_1114_2_0$$n.npy ] && [ ! -d raw/FG/1114_2_0$$n ]; then \
+	  $(A2F) -C . add-take --solver $(FG)/bs_value/bs_value_1114_2_0$$n.npy --channel-names $(FG)/bs_name.npy \
+	    --rig facegood116 --mouth $(FG_MOUTH) --fps 30 --audio $(FG)/wav/1114_2_0$$n.wav --subset FG --take 1114_2_0$$n \
+	    || exit 1; fi; done
 	$(A2F) -C . run -j $(JOBS)
 	$(A2F) -C . status
 	$(PY) bench/check_demo.py reports/rmse.json
@@ -37,4 +45,4 @@ bench: $(STAMP)
 	$(PY) bench/inference.py
 
 clean-workspace:
-	rm -rf .a2f logs fixtures raw imported aligned features shards models reports pipelines.lock
+	rm -rf .a2f logs fixtures raw imported aligned features shards models reports pipelines.lock catalog.yaml

@@ -19,6 +19,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dataset.features import FeatureParams  # noqa: E402
+from capture.rigs import builtin  # noqa: E402
 from training.infer import Animator, Streamer  # noqa: E402
 from training.models.nets import BiLSTMAttention  # noqa: E402
 
@@ -60,7 +61,7 @@ def main() -> None:
             single = timed(lambda: run(x1), 20)
             stream = float("nan")
             if device == "cpu":
-                a = Animator(net, torch.zeros(39), torch.ones(39), FeatureParams(), "bilstm_attn")
+                a = Animator(net, torch.zeros(39), torch.ones(39), FeatureParams(), "bilstm_attn", builtin("faceshift51"))
                 s = Streamer(a)
                 chunk = 4410
                 for i in range(0, len(audio), chunk):

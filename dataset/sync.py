@@ -9,7 +9,6 @@ import numpy as np
 SAMPLE_RATE = 44100
 FPS = 30
 SAMPLES_PER_FRAME = SAMPLE_RATE // FPS  # 1470: frame k owns samples [1470 k, 1470 (k + 1))
-MOUTH = ("JawOpen", "LipsLowerDown_L", "LipsLowerDown_R", "LipsFunnel")
 
 
 def fit_clock(samples: np.ndarray, times: np.ndarray) -> tuple[float, float]:
@@ -49,7 +48,7 @@ def grid(t_first: float, t_last: float, fps: float = FPS) -> np.ndarray:
 class GridResult:
     """Blendshapes on the grid."""
 
-    values: np.ndarray  # (K, 51) float32
+    values: np.ndarray  # (K, channels) float32
     valid: np.ndarray  # (K,) bool
     interpolated: np.ndarray  # (K,) bool: bridged a gap of missing or lost frames
 

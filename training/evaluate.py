@@ -147,7 +147,8 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
         for row in table.values():
             row["mean"] = round(float(np.mean([v for k, v in row.items() if k != "mean"])), 5)
     report = {"units": "0-1", "models": tables["simulated"], "real": tables["real"], "per_channel": per_channel,
-              "external": external, "subsets": manifest["subsets"], "paper_table1_reference": PAPER_TABLE1,
+              "external": external, "subsets": manifest["subsets"], "splits": manifest["splits"],
+              "pinned": manifest.get("pinned", []), "paper_table1_reference": PAPER_TABLE1,
               "note": "RMSE over all valid frames of each set's held-out test takes, on its rig's recorded channels "
                       "(F sets record the lower face); per_channel lists the channels that move (truth std > 0.01)."}
     return report, kept

@@ -37,7 +37,8 @@ class Animator:
             raise ckpt.CheckpointError(f"{path}: no rig or feature params recorded (trained by an older a2f); retrain it")
         rig = Rig.from_dict(state["rig"], str(path))
         params = FeatureParams(**state["features"])
-        net = build(state["kind"], int(state["feat_mean"].shape[0]), int(state["config"]["hidden"]), rig.width)
+        net = build(state["kind"], int(state["feat_mean"].shape[0]), int(state["config"]["hidden"]), rig.width,
+                    float(state["config"].get("dropout", 0.0)))
         net.load_state_dict(state["model"])
         net.eval()
         return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig)

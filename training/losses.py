@@ -30,7 +30,7 @@ def smoothness(pred: torch.Tensor, mask: torch.Tensor | None = None, eps: float 
 
 def total_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, valid: torch.Tensor,
                w2: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Huber on valid frames plus w2 x smoothness, for (runs, frames, 51) tensors; returns (total, target, smooth)."""
+    """Huber on valid frames plus w2 x smoothness, for (runs, frames, channels) tensors; returns (total, target, smooth)."""
     frame_mask = mask & valid[..., None]
     target_term = masked_huber(pred, target, frame_mask)
     smooth_term = smoothness(pred, mask) if pred.shape[1] > 1 else pred.new_zeros(())

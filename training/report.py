@@ -75,7 +75,12 @@ def markdown(report: dict) -> str:
         lines += ["", f"## {subset}: takes never trained on (e.g. a real capture), lower-face channels shared with each model's rig", "",
                   "| Model | RMSE |", "|---|---|"]
         lines += [f"| {k} | {v:.4f} |" for k, v in sorted(scores.items(), key=lambda kv: kv[1])]
-    lines += ["", "## The paper's Table 1 (their data; for reference, not comparable)", "",
+    lines += ["", "## Splits (by take; pinned with add-take --split, otherwise drawn once and recorded in the shards' manifest)", ""]
+    for subset, roles in sorted((report.get("splits") or {}).items()):
+        parts = [f"{role} {', '.join(t.split('/', 1)[1] + ('*' if t in report.get('pinned', []) else '') for t in roles[role])}"
+                 for role in ("train", "validation", "test") if role in roles]
+        lines.append(f"- {subset}: " + "; ".join(parts))
+    lines += ["", "\\* pinned", "", "## The paper's Table 1 (their data; for reference, not comparable)", "",
               "| Algorithm | Mean | F1 | F2 | F3 | F4 | M1 | M2 |", "|---|---|---|---|---|---|---|---|"]
     for k, row in PAPER_TABLE1.items():
         lines.append(f"| {label(k)} | " + " | ".join(f"{row[c]:.4f}" for c in ("mean", *SETS)) + " |")

@@ -33,6 +33,10 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     max_runs_per_epoch: int = 0  # 0: all
+    dropout: float = 0.0  # between the BiLSTM layers and before the dense layers
+    input_noise: float = 0.0  # std of Gaussian noise added to the standardised features while training
+    active_std: float = -1.0  # >= 0: channels whose training std (0-1 scale) is at most this output their mean, unlearnt
+    output_init: str = "none"  # "mean": the last layer's bias starts at the training mean pose
 
 
 def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -73,6 +77,14 @@ def rmse(preds: list[np.ndarray], takes: list[TakeArrays], channels: np.ndarray 
     return math.sqrt(se / n) if n else float("nan")
 
 
+def target_prior(takes: list[TakeArrays], active_std: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Training mean pose (0-1) and the channels left out of learning (recorded nowhere, or not moving)."""
+    y = np.concatenate([t.targets[t.valid] for t in takes]).astype(np.float64) / 100.0
+    recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in takes])
+    fixed = ~recorded | ((y.std(axis=0) <= active_std) if active_std >= 0 else np.zeros(y.shape[1], bool))
+    return torch.tensor(y.mean(axis=0), dtype=torch.float32), torch.from_numpy(fixed)
+
+
 def _dist() -> tuple[int, int]:
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:
         import torch.distributed as dist
@@ -109,8 +121,10 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
         torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
     width = train_takes[0].targets.shape[1]
-    net = build(cfg.model, dim, cfg.hidden, width)
+    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout)
     mean, std = feature_stats(train_takes)
+    pose, fixed = target_prior(train_takes, cfg.active_std)
+    net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
     last = out / "last.pt"
     saved = ckpt.load(last) if last.is_file() else None
@@ -129,6 +143,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
     mean_d, std_d = mean.to(device), std.to(device)
+    learnt_d = (~net.fixed).to(device)  # fixed channels carry no loss
     runs = ContiguousRuns(train_takes, run_length=cfg.run_length, seed=cfg.seed)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
@@ -147,8 +162,11 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
                 break
             b, r = x.shape[:2]
             x, y, m, v = x.to(device), y.to(device), m.to(device), v.to(device)
-            pred = model(((x - mean_d) / std_d).reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
-            loss, _, _ = total_loss(pred, y, m, v, cfg.w2)
+            z = (x - mean_d) / std_d
+            if cfg.input_noise > 0:
+                z = z + cfg.input_noise * torch.randn_like(z)
+            pred = model(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
+            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2)
             opt.zero_grad()
             loss.backward()
             opt.step()

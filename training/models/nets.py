@@ -19,8 +19,32 @@ def gaussian_init(module: nn.Module, gain: float = 1.0) -> None:
             nn.init.normal_(p, 0.0, gain / math.sqrt(p.shape[0]))
 
 
-class BiLSTMAttention(nn.Module):
-    """Two BiLSTM layers, attention over their outputs, two dense layers to 51 values (Tian et al. 2019).
+class OutputPrior(nn.Module):
+    """Channels that never move in the training data are not learnt: they output the training mean.
+
+    `fixed` and `fixed_value` are buffers, so checkpoints, inference and ONNX export carry them.
+    """
+
+    def init_prior(self, n_out: int) -> None:
+        """Register the buffers (nothing fixed)."""
+        self.register_buffer("fixed", torch.zeros(n_out, dtype=torch.bool))
+        self.register_buffer("fixed_value", torch.zeros(n_out))
+
+    def set_prior(self, mean: torch.Tensor, fixed: torch.Tensor, bias_to_mean: bool) -> None:
+        """Fix channels `fixed` at `mean`; optionally start the output layer's bias at the mean pose."""
+        with torch.no_grad():
+            self.fixed.copy_(fixed)
+            self.fixed_value.copy_(mean)
+            if bias_to_mean:
+                self.output_layer().bias.copy_(mean)
+
+    def finish(self, y: torch.Tensor) -> torch.Tensor:
+        """The network's output with the fixed channels set."""
+        return torch.where(self.fixed, self.fixed_value, y)
+
+
+class BiLSTMAttention(OutputPrior):
+    """Two BiLSTM layers, attention over their outputs, two dense layers to the rig's channels (Tian et al. 2019).
 
     alpha = softmax(w^T tanh(H) + b) over the window's time steps and y = H alpha^T (the paper writes
     sigma for the non-linearity; tanh is the usual choice). The output network is linear: a basis layer,
@@ -34,9 +58,10 @@ class BiLSTMAttention(nn.Module):
     """
 
     def __init__(self, n_features: int = 39, hidden: int = 256, n_basis: int = 128, n_out: int = 51,
-                 window: int = 64, position_bias: bool = True) -> None:
+                 window: int = 64, position_bias: bool = True, dropout: float = 0.0) -> None:
         super().__init__()
-        self.lstm = nn.LSTM(n_features, hidden, num_layers=2, batch_first=True, bidirectional=True)
+        self.lstm = nn.LSTM(n_features, hidden, num_layers=2, batch_first=True, bidirectional=True, dropout=dropout)
+        self.drop = nn.Dropout(dropout)
         self.attn = nn.Linear(2 * hidden, 1, bias=False)  # w
         self.basis = nn.Linear(2 * hidden, n_basis)
         self.out = nn.Linear(n_basis, n_out)
@@ -45,37 +70,50 @@ class BiLSTMAttention(nn.Module):
         if position_bias:  # start focused on the window's centre (a Gaussian of 4 frames); training widens it
             t = torch.arange(window, dtype=torch.float32) - window // 2
             self.position = nn.Parameter(-0.5 * (t / 4.0) ** 2)
+        self.init_prior(n_out)
+
+    def output_layer(self) -> nn.Linear:
+        """The last dense layer."""
+        return self.out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(batch, 64, features) windows to (batch, channels) on the 0-1 scale."""
         h, _ = self.lstm(x)  # (B, T, 2H)
+        h = self.drop(h)
         scores = self.attn(torch.tanh(h)).squeeze(-1)
         if self.position is not None:
             scores = scores + self.position[: h.shape[1]]
         alpha = torch.softmax(scores, dim=1)  # (B, T)
         y = torch.bmm(alpha.unsqueeze(1), h).squeeze(1)  # H alpha^T: (B, 2H)
-        return self.out(self.basis(y))
+        return self.finish(self.out(self.basis(self.drop(y))))
 
 
-class StackedBiLSTM(nn.Module):
+class StackedBiLSTM(OutputPrior):
     """The LSTM baseline: the same windows through stacked BiLSTMs, regressing the centre frame's output."""
 
-    def __init__(self, n_features: int = 39, hidden: int = 256, n_out: int = 51, layers: int = 2) -> None:
+    def __init__(self, n_features: int = 39, hidden: int = 256, n_out: int = 51, layers: int = 2,
+                 dropout: float = 0.0) -> None:
         super().__init__()
-        self.lstm = nn.LSTM(n_features, hidden, num_layers=layers, batch_first=True, bidirectional=True)
+        self.lstm = nn.LSTM(n_features, hidden, num_layers=layers, batch_first=True, bidirectional=True, dropout=dropout)
+        self.drop = nn.Dropout(dropout)
         self.head = nn.Linear(2 * hidden, n_out)
         gaussian_init(self)
+        self.init_prior(n_out)
+
+    def output_layer(self) -> nn.Linear:
+        """The last dense layer."""
+        return self.head
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(batch, 64, features) to (batch, channels)."""
         h, _ = self.lstm(x)
-        return self.head(h[:, x.shape[1] // 2])
+        return self.finish(self.head(self.drop(h[:, x.shape[1] // 2])))
 
 
-def build(kind: str, n_features: int, hidden: int, n_out: int = 51) -> nn.Module:
+def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: float = 0.0) -> nn.Module:
     """A network by model kind, 'bilstm_attn' or 'lstm', with `n_out` outputs (the rig's channels)."""
     if kind == "bilstm_attn":
-        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2), n_out=n_out)
+        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2), n_out=n_out, dropout=dropout)
     if kind == "lstm":
-        return StackedBiLSTM(n_features, hidden, n_out=n_out)
+        return StackedBiLSTM(n_features, hidden, n_out=n_out, dropout=dropout)
     raise ValueError(f"unknown network kind {kind!r}")
