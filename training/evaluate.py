@@ -65,7 +65,8 @@ def load_model(model_dir: Path, rig: Rig) -> Model:
     from .infer import Animator
 
     a = Animator.load(model_dir / "best.pt")
-    return Model(key, actor, a.rig, lambda takes: [np.clip(p, 0, 1) for p in predict_takes(a.net, takes, a.mean, a.std)])
+    return Model(key, actor, a.rig, lambda takes: [np.clip(p, 0, 1) for p in
+                                                   predict_takes(a.net, takes, a.mean, a.std, window=a.params.window_frames)])
 
 
 def _models(models: Path, manifest: dict) -> dict[str, list[Model]]:

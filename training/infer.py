@@ -37,8 +37,9 @@ class Animator:
             raise ckpt.CheckpointError(f"{path}: no rig or feature params recorded (trained by an older a2f); retrain it")
         rig = Rig.from_dict(state["rig"], str(path))
         params = FeatureParams(**state["features"])
-        net = build(state["kind"], int(state["feat_mean"].shape[0]), int(state["config"]["hidden"]), rig.width,
-                    float(state["config"].get("dropout", 0.0)))
+        cfg = state["config"]
+        net = build(state["kind"], int(state["feat_mean"].shape[0]), int(cfg["hidden"]), rig.width, float(cfg.get("dropout", 0.0)),
+                    params.window_frames, float(cfg.get("attention_std", 4.0)), int(state.get("members", 1)))
         net.load_state_dict(state["model"])
         net.eval()
         return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,46 +36,106 @@ def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays
     return train_takes, val_takes, {"rig": rig, "features": manifest["features"], "subsets": subsets}
 
 
+def _fit_baseline(kind: str, takes: list[TakeArrays], out: Path, channels: np.ndarray, settings: dict[str, Any]) -> dict:
+    """The mean pose or the HMM on `takes`."""
+    if kind == "mean_pose":
+        mean = np.concatenate([t.targets[t.valid] for t in takes]).mean(axis=0) / 100.0
+        np.savez(out / "mean_pose.npz", mean=mean.astype(np.float32), channels=channels)
+        return {"model": kind, "frames": int(sum(t.valid.sum() for t in takes))}
+    from .models.hmm import HMMBaseline
+
+    hs = settings.get("hmm") or {}
+    n_mfcc = int(hs.get("audio_features", 13))
+    audio = np.concatenate([t.features[t.valid, :n_mfcc] for t in takes])
+    visual = np.concatenate([t.targets[t.valid] for t in takes]) / 100.0
+    lengths = [int(t.valid.sum()) for t in takes]
+    model = HMMBaseline.fit(audio, visual, lengths, n_states=int(hs.get("states", 12)),
+                            n_components=int(hs.get("components", 8)), seed=int(settings.get("seed", 0)))
+    model.save(out / "hmm.npz", channels)
+    return {"model": kind, "states": len(model.startprob)}
+
+
+def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], work: Path,
+                 meta: dict, log, progress) -> tuple[dict, Path]:
+    """Train with early stopping on the validation takes; with `refit`, then afresh on train + validation takes
+    for the epoch count validation chose; with `ensemble` N, N such networks from seeds seed .. seed + N - 1.
+    Returns the summary and the folder holding best.pt and last.pt."""
+    if not (cfg.refit and val_takes) and cfg.ensemble <= 1:
+        work.mkdir(parents=True, exist_ok=True)
+        return train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta), work
+    select = work / "select"
+    select.mkdir(parents=True, exist_ok=True)
+    chosen = train(cfg, train_takes, val_takes, select, progress=progress, log=log, meta=meta)
+    folders, summaries = [], []
+    for i in range(max(cfg.ensemble, 1)):
+        member = replace(cfg, seed=cfg.seed + i)
+        if cfg.refit and val_takes:
+            epochs = max(int(chosen["best_epoch"]), 1)
+            log(f"refit {i + 1}/{cfg.ensemble}: seed {member.seed}, {epochs} epochs (chosen on validation), "
+                f"{len(train_takes) + len(val_takes)} takes")
+            folder = work / f"refit-{i}"
+            folder.mkdir(parents=True, exist_ok=True)
+            summaries.append(train(replace(member, epochs=epochs, patience=epochs + 1), train_takes + val_takes, [], folder,
+                                   progress=progress, log=log, meta=meta, keep_last=True))
+        elif i == 0:
+            folder, summaries = select, [chosen]
+        else:
+            folder = work / f"member-{i}"
+            folder.mkdir(parents=True, exist_ok=True)
+            summaries.append(train(member, train_takes, val_takes, folder, progress=progress, log=log, meta=meta))
+        folders.append(folder)
+    if len(folders) == 1:
+        return {**summaries[0], "selected_on_validation": chosen}, folders[0]
+    return {"members": summaries, "selected_on_validation": chosen}, _combine(folders, select, work / "ensemble", cfg)
+
+
+def _combine(folders: list[Path], select: Path, out: Path, cfg: TrainConfig) -> Path:
+    """One checkpoint holding every member (an Ensemble's state), with the selection run's curves."""
+    from dataclasses import asdict
+
+    from . import checkpoint as ckpt
+
+    records = [ckpt.load(f / "best.pt") for f in folders]
+    record = dict(records[0])
+    record["model"] = {f"members.{i}.{k}": v for i, r in enumerate(records) for k, v in r["model"].items()}
+    record.update(members=len(records), config=asdict(cfg), history=ckpt.load(select / "best.pt")["history"])
+    record.pop("optimizer", None)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in ("best.pt", "last.pt"):
+        ckpt.save(out / name, record)
+    return out
+
+
 def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=print, progress=None,
              workdir: Path | None = None) -> dict:
     """Train the item's model into `out` and return its summary (also written as summary.json).
 
     Networks checkpoint into `workdir` (default `out`), which outlives a killed run so that training
-    resumes from its last epoch; best.pt and last.pt are copied into `out` at the end.
+    resumes from its last epoch; best.pt and last.pt are copied into `out` at the end. With the profile's
+    `refit`, every model (baselines too) ends fitted on the training and validation takes.
     """
     actor, kind, hidden = parse_item(item)
     train_takes, val_takes, info = _splits(shards, actor)
     channels = np.array(info["rig"]["channels"])
-    if kind == "mean_pose":
-        mean = np.concatenate([t.targets[t.valid] for t in train_takes]).mean(axis=0) / 100.0
-        np.savez(out / "mean_pose.npz", mean=mean.astype(np.float32), channels=channels)
-        summary = {"model": kind, "frames": int(sum(t.valid.sum() for t in train_takes))}
-    elif kind == "hmm":
-        from .models.hmm import HMMBaseline
-
-        hs = settings.get("hmm") or {}
-        n_mfcc = int(hs.get("audio_features", 13))
-        audio = np.concatenate([t.features[t.valid, :n_mfcc] for t in train_takes])
-        visual = np.concatenate([t.targets[t.valid] for t in train_takes]) / 100.0
-        lengths = [int(t.valid.sum()) for t in train_takes]
-        model = HMMBaseline.fit(audio, visual, lengths, n_states=int(hs.get("states", 12)),
-                                n_components=int(hs.get("components", 8)), seed=int(settings.get("seed", 0)))
-        model.save(out / "hmm.npz", channels)
-        summary = {"model": kind, "states": len(model.startprob)}
+    refit = bool(settings.get("refit"))
+    fitted_on = train_takes + val_takes if refit else train_takes
+    if kind in ("mean_pose", "hmm"):
+        summary = _fit_baseline(kind, fitted_on, out, channels, settings)
     else:
         known = {f.name for f in fields(TrainConfig)}
         cfg = TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known and k not in ("model", "hidden")})
         work = workdir or out
-        work.mkdir(parents=True, exist_ok=True)
-        summary = {"model": kind, "hidden": hidden, **train(cfg, train_takes, val_takes, work, progress=progress, log=log,
-                                                          meta={"rig": info["rig"], "features": info["features"]})}
-        if work != out:
+        result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"]},
+                                      log, progress)
+        summary = {"model": kind, "hidden": hidden, **result}
+        if folder != out:
             import shutil
 
             for name in ("best.pt", "last.pt"):
-                shutil.copy2(work / name, out / name)
-    summary.update({"actor": actor, "subsets": info["subsets"], "rig": info["rig"]["name"],
-                    "train_takes": [t.take for t in train_takes], "validation_takes": [t.take for t in val_takes]})
+                shutil.copy2(folder / name, out / name)
+    summary.update({"actor": actor, "subsets": info["subsets"], "rig": info["rig"]["name"], "refit": refit,
+                    "fitted_on": [t.take for t in fitted_on], "train_takes": [t.take for t in train_takes],
+                    "validation_takes": [t.take for t in val_takes]})
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return summary
 

@@ -37,6 +37,10 @@ class TrainConfig:
     input_noise: float = 0.0  # std of Gaussian noise added to the standardised features while training
     active_std: float = -1.0  # >= 0: channels whose training std (0-1 scale) is at most this output their mean, unlearnt
     output_init: str = "none"  # "mean": the last layer's bias starts at the training mean pose
+    window: int = 64  # feature frames per input window (the paper's 64, about 2.13 s), centred on the frame
+    refit: bool = False  # after early stopping, train afresh on train + validation takes for the chosen epochs
+    ensemble: int = 1  # networks trained alike from seeds seed, seed + 1, ...; the model averages them
+    attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
 
 
 def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -46,14 +50,14 @@ def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Tensor, std: torch.Tensor,
-                  batch: int = 512) -> list[np.ndarray]:
+                  batch: int = 512, window: int = 64) -> list[np.ndarray]:
     """(frames, channels) predictions on the 0-1 scale for every frame of each take."""
     net.eval()
     out = []
     dev = mean.device
     with torch.no_grad():
         for t in takes:
-            ds = FrameWindows([t], only_valid=False)
+            ds = FrameWindows([t], window=window, only_valid=False)
             preds = []
             for lo in range(0, len(ds), batch):
                 x, _, _ = ds.__getitems__(list(range(lo, min(lo + batch, len(ds)))))
@@ -75,6 +79,14 @@ def rmse(preds: list[np.ndarray], takes: list[TakeArrays], channels: np.ndarray 
         se += float((d ** 2).sum())
         n += int(m.sum())
     return math.sqrt(se / n) if n else float("nan")
+
+
+def _with_window(meta: dict | None, window: int) -> dict:
+    """The checkpoint's metadata, its feature params saying the window the network reads."""
+    meta = dict(meta or {})
+    if "features" in meta:
+        meta["features"] = {**meta["features"], "window_frames": window}
+    return meta
 
 
 def target_prior(takes: list[TakeArrays], active_std: float) -> tuple[torch.Tensor, torch.Tensor]:
@@ -106,12 +118,13 @@ def device_for(rank: int) -> torch.device:
 
 def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
           progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
-          stop_after_epochs: int | None = None, meta: dict | None = None) -> dict:
+          stop_after_epochs: int | None = None, meta: dict | None = None, keep_last: bool = False) -> dict:
     """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
 
     `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
     resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
-    the feature params of the shards) is stored in every checkpoint, for inference and export.
+    the feature params of the shards) is stored in every checkpoint, for inference and export. With
+    `keep_last` (a refit: no validation takes), best.pt is the last epoch's model.
     """
     rank, world = _dist()
     device = device_for(rank)
@@ -121,7 +134,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
         torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
     width = train_takes[0].targets.shape[1]
-    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout)
+    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout, cfg.window, cfg.attention_std)
     mean, std = feature_stats(train_takes)
     pose, fixed = target_prior(train_takes, cfg.active_std)
     net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
@@ -144,13 +157,17 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
     mean_d, std_d = mean.to(device), std.to(device)
     learnt_d = (~net.fixed).to(device)  # fixed channels carry no loss
-    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, seed=cfg.seed)
+    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, window=cfg.window, seed=cfg.seed)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
     recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
     t_start = time.monotonic()
     epochs_run = 0
+    if not val_takes and not keep_last:
+        log("no validation takes: early stopping and best.pt go by the training loss")
     while state["epoch"] < cfg.epochs:
+        if state["epoch"] - max(state["best_epoch"], 0) >= cfg.patience:  # a resumed run that had stopped early
+            break
         epoch = state["epoch"]
         runs.set_epoch(epoch)
         losses = []
@@ -178,17 +195,17 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
                 progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": step + 1, "steps": total_steps,
                           "loss": losses[-1], "windows_per_s": rate,
                           "eta_s": left * cfg.batch_runs * cfg.run_length / max(rate, 1e-9)})
-        val = rmse(predict_takes(net, val_takes, mean_d, std_d), val_takes) if val_takes else float(np.mean(losses))
+        val = rmse(predict_takes(net, val_takes, mean_d, std_d, window=cfg.window), val_takes) if val_takes else float(np.mean(losses))
         state["history"]["train"].append(float(np.mean(losses)) if losses else float("nan"))
-        state["history"]["val"].append(float(val))
+        state["history"]["val"].append(float(val) if val_takes else float("nan"))  # no validation: no curve
         state["epoch"] = epoch + 1
-        improved = val < state["best_val"]
+        improved = keep_last or val < state["best_val"]
         if improved:
             state["best_val"], state["best_epoch"] = float(val), epoch + 1
         cpu_state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
         record = {"config": asdict(cfg), "kind": cfg.model, "model": cpu_state, "optimizer": opt.state_dict(),
                   "rng": torch.get_rng_state(), "feat_mean": mean, "feat_std": std,
-                  "recorded": torch.from_numpy(recorded), **(meta or {}), **state}
+                  "recorded": torch.from_numpy(recorded), **_with_window(meta, cfg.window), **state}
         if rank == 0:
             ckpt.save(last, record)
             if improved:

@@ -47,7 +47,10 @@ train:
   # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found
   # in the takes (one not pinned to validation/test) gets the profile's `models`. An actor trains on its subsets.
   models: []
-  actors: {}                # per-actor settings over the profile's, e.g. {FG: {epochs: 60}}
+  actors:                   # per-actor settings over the profile's
+    # the real FACEGOOD corpus (make demo's FG): 9 min of one actress, measured on its validation take (README)
+    FG: {lr: 0.001, w2: 0.0, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, window: 16,
+         attention_std: 1.0, refit: true, ensemble: 3}
   profiles:
     demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
            hmm: {states: 12, components: 8, audio_features: 13},

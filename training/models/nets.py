@@ -51,14 +51,14 @@ class BiLSTMAttention(OutputPrior):
     then the weighted sum of the basis vectors.
 
     Deviation: `b` is a learned bias per time step of the window (location-aware attention, as in the
-    paper's own reference [15], Chorowski et al.), initialised as a Gaussian of 4 frames around the
-    centre. With content scores alone (b = 0) the attention has no way to find the window's centre in
+    paper's own reference [15], Chorowski et al.), initialised as a Gaussian of `position_std` frames
+    (4 by default) around the centre. With content scores alone (b = 0) the attention has no way to find the window's centre in
     BiLSTM outputs that carry little position information, and on our data the model stayed at the mean
     pose; `position_bias=False` gives the paper's exact form.
     """
 
     def __init__(self, n_features: int = 39, hidden: int = 256, n_basis: int = 128, n_out: int = 51,
-                 window: int = 64, position_bias: bool = True, dropout: float = 0.0) -> None:
+                 window: int = 64, position_bias: bool = True, dropout: float = 0.0, position_std: float = 4.0) -> None:
         super().__init__()
         self.lstm = nn.LSTM(n_features, hidden, num_layers=2, batch_first=True, bidirectional=True, dropout=dropout)
         self.drop = nn.Dropout(dropout)
@@ -67,9 +67,9 @@ class BiLSTMAttention(OutputPrior):
         self.out = nn.Linear(n_basis, n_out)
         gaussian_init(self)
         self.position = None
-        if position_bias:  # start focused on the window's centre (a Gaussian of 4 frames); training widens it
+        if position_bias:  # start focused on the window's centre (a Gaussian of `position_std` frames)
             t = torch.arange(window, dtype=torch.float32) - window // 2
-            self.position = nn.Parameter(-0.5 * (t / 4.0) ** 2)
+            self.position = nn.Parameter(-0.5 * (t / position_std) ** 2)
         self.init_prior(n_out)
 
     def output_layer(self) -> nn.Linear:
@@ -110,10 +110,16 @@ class StackedBiLSTM(OutputPrior):
         return self.finish(self.head(self.drop(h[:, x.shape[1] // 2])))
 
 
-def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: float = 0.0) -> nn.Module:
-    """A network by model kind, 'bilstm_attn' or 'lstm', with `n_out` outputs (the rig's channels)."""
+def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: float = 0.0, window: int = 64,
+          position_std: float = 4.0, members: int = 1) -> nn.Module:
+    """A network by model kind, 'bilstm_attn' or 'lstm', with `n_out` outputs (the rig's channels); an Ensemble of `members`."""
+    if members > 1:
+        from .ensemble import Ensemble
+
+        return Ensemble([build(kind, n_features, hidden, n_out, dropout, window, position_std) for _ in range(members)])
     if kind == "bilstm_attn":
-        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2), n_out=n_out, dropout=dropout)
+        return BiLSTMAttention(n_features, hidden, n_basis=max(32, hidden // 2), n_out=n_out, window=window, dropout=dropout,
+                               position_std=position_std)
     if kind == "lstm":
         return StackedBiLSTM(n_features, hidden, n_out=n_out, dropout=dropout)
     raise ValueError(f"unknown network kind {kind!r}")

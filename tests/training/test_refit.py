@@ -1,0 +1,41 @@
+"""Refit on train + validation takes and seed ensembles: one checkpoint, loaded and used like any other."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from training import checkpoint as ckpt
+from training.infer import Animator
+from training.stage import fit_item
+
+SETTINGS = {"epochs": 3, "lr": 0.003, "batch_runs": 2, "run_length": 10, "threads": 1, "max_runs_per_epoch": 4,
+            "patience": 3, "active_std": 0.005, "output_init": "mean", "window": 16, "attention_std": 1.0,
+            "refit": True, "ensemble": 2}
+
+
+def test_refit_ensemble_is_one_checkpoint_fitted_on_train_and_validation(tiny_shards, tmp_path):
+    out = tmp_path / "m"
+    out.mkdir()
+    summary = fit_item("F/bilstm_attn_8", tiny_shards, out, SETTINGS, log=lambda s: None, workdir=tmp_path / "work")
+    assert summary["refit"] and sorted(summary["fitted_on"]) == ["F1/train-0", "F1/train-1", "F1/validation-0",
+                                                                 "F2/train-0", "F2/train-1", "F2/validation-0"]
+    epochs = summary["selected_on_validation"]["best_epoch"]
+    assert [m["epochs"] for m in summary["members"]] == [epochs, epochs]
+    state = ckpt.load(out / "best.pt")
+    assert state["members"] == 2 and state["features"]["window_frames"] == 16
+    a = Animator.load(out / "best.pt")
+    x = torch.randn(3, 16, 39)
+    with torch.no_grad():
+        both = a.net(x)
+        one = torch.stack([m(x) for m in a.net.members]).mean(0)
+    assert torch.allclose(both, one) and not torch.allclose(a.net.members[0](x), a.net.members[1](x))
+    values = a.frames_from_features(np.random.default_rng(0).normal(size=(50, 39)).astype(np.float32))
+    assert values.shape == (50, 51) and (values[:, :19] == values[0, :19]).all()  # F sets: upper face unrecorded, fixed
+
+
+def test_baselines_refit_too(tiny_shards, tmp_path):
+    out = tmp_path / "mp"
+    out.mkdir()
+    summary = fit_item("F/mean_pose", tiny_shards, out, {"refit": True}, log=lambda s: None)
+    assert len(summary["fitted_on"]) == 6
