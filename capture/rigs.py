@@ -217,11 +217,9 @@ def for_take(folder: Path, rig_name: str) -> Rig:
     """The rig of a take folder: its rig.json when it has one, else the built-in rig of that name."""
     path = folder / RIG_FILE
     if path.is_file():
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise RigError(f"{path}: not valid JSON ({exc})") from None
-        rig = Rig.from_dict(doc, str(path))
+        from .records import read_json
+
+        rig = Rig.from_dict(read_json(path, RigError), str(path))
         if rig.name != rig_name:
             raise RigError(f"{path}: field name: rig '{rig.name}', but session.json names '{rig_name}'")
         return rig

@@ -80,13 +80,10 @@ class Session:
     @classmethod
     def read(cls, folder: Path) -> "Session":
         """Read and check a take's session.json; SessionError names the field at fault."""
+        from .records import read_json
+
         path = folder / "session.json"
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise SessionError(f"{path}: missing (not a session folder)") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SessionError(f"{path}: not valid JSON ({exc})") from None
+        doc = read_json(path, SessionError, "missing (not a session folder)")
         if not isinstance(doc, dict):
             raise SessionError(f"{path}: expected a JSON object")
         version = doc.get("schema_version")

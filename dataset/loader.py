@@ -7,7 +7,6 @@ item is a zero-copy view (torch.unfold).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,8 @@ import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
+
+from capture.records import read_json
 
 from .features import pad_for_windows
 from .schema import SHARD_VERSION, matrix
@@ -44,14 +45,9 @@ class TakeArrays:
 def read_manifest(root: Path) -> dict:
     """A shard dataset's manifest; ValueError naming the file when it is missing or of another version."""
     path = root / MANIFEST
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"{path}: missing (not a shard dataset; run `a2f run shard`)") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    if manifest.get("schema_version") != SHARD_VERSION:
-        raise ValueError(f"{path}: shard schema {manifest.get('schema_version')!r}, expected {SHARD_VERSION}; rerun shard")
+    manifest = read_json(path, missing="missing (not a shard dataset; run `a2f run shard`)")
+    if not isinstance(manifest, dict) or manifest.get("schema_version") != SHARD_VERSION:
+        raise ValueError(f"{path}: shard schema {manifest.get('schema_version') if isinstance(manifest, dict) else None!r}, expected {SHARD_VERSION}; rerun shard")
     return manifest
 
 
