@@ -11,6 +11,7 @@ from dataset.loader import TakeArrays
 from .evaluate import PAPER_TABLE1, ROW_ORDER, SETS, label
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
+PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen
 
 
 def _keys(models: dict) -> list[str]:
@@ -118,14 +119,16 @@ def _curves(subset: str, info: dict, path: Path) -> Path:
     take: TakeArrays = info["take"]
     chans = mouth_channels(take, info["rig"]) or [0]
     fig, axes = plt.subplots(len(chans), 1, figsize=(10, 2.4 * len(chans) + 0.8), sharex=True, squeeze=False)
-    t = np.arange(len(take.valid)) / 30
+    n = min(len(take.valid), int(PLOTTED_SECONDS * 30))
+    t = np.arange(n) / 30
     for ax, j in zip(axes[:, 0], chans):
         ax.set_ylabel(info["rig"].channels[j], fontsize=8)
-        ax.plot(t, take.targets[:, j] / 100, color="black", lw=1.5, label="truth")
+        ax.plot(t, take.targets[:n, j] / 100, color="black", lw=1.5, label="truth")
         for k, p in info["preds"].items():
-            ax.plot(t, p[:, j], lw=0.9, label=label(k))
+            ax.plot(t, p[:n, j], lw=0.9, label=label(k))
     axes[0, 0].legend(fontsize=7, ncol=5)
-    axes[0, 0].set_title(f"{take.take} (held out): truth and each model, the {len(chans)} most active mouth channels")
+    axes[0, 0].set_title(f"{take.take} (held out, first {t[-1] + 1 / 30:.0f} s): truth and each model, "
+                         f"the {len(chans)} most active mouth channels")
     axes[-1, 0].set_xlabel("s")
     fig.tight_layout()
     fig.savefig(path, dpi=100)

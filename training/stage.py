@@ -65,28 +65,55 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
         return train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta), work
     select = work / "select"
     select.mkdir(parents=True, exist_ok=True)
-    chosen = train(cfg, train_takes, val_takes, select, progress=progress, log=log, meta=meta)
+    n = max(cfg.ensemble, 1)
+    refit = bool(cfg.refit and val_takes)
+    plan = _Plan(progress, cfg.epochs * (1 + (n if refit else n - 1)))
+    chosen = train(cfg, train_takes, val_takes, select, progress=plan.phase(), log=log, meta=meta)
+    epochs = max(int(chosen["best_epoch"]), 1) if refit else cfg.epochs
+    plan.settle(chosen["epochs"], (n if refit else n - 1) * epochs)
     folders, summaries = [], []
-    for i in range(max(cfg.ensemble, 1)):
+    for i in range(n):
         member = replace(cfg, seed=cfg.seed + i)
-        if cfg.refit and val_takes:
-            epochs = max(int(chosen["best_epoch"]), 1)
+        if refit:
             log(f"refit {i + 1}/{cfg.ensemble}: seed {member.seed}, {epochs} epochs (chosen on validation), "
                 f"{len(train_takes) + len(val_takes)} takes")
             folder = work / f"refit-{i}"
             folder.mkdir(parents=True, exist_ok=True)
             summaries.append(train(replace(member, epochs=epochs, patience=epochs + 1), train_takes + val_takes, [], folder,
-                                   progress=progress, log=log, meta=meta, keep_last=True))
+                                   progress=plan.phase(), log=log, meta=meta, keep_last=True))
         elif i == 0:
             folder, summaries = select, [chosen]
         else:
             folder = work / f"member-{i}"
             folder.mkdir(parents=True, exist_ok=True)
-            summaries.append(train(member, train_takes, val_takes, folder, progress=progress, log=log, meta=meta))
+            summaries.append(train(member, train_takes, val_takes, folder, progress=plan.phase(), log=log, meta=meta))
         folders.append(folder)
     if len(folders) == 1:
         return {**summaries[0], "selected_on_validation": chosen}, folders[0]
     return {"members": summaries, "selected_on_validation": chosen}, _combine(folders, select, work / "ensemble", cfg)
+
+
+class _Plan:
+    """Progress of a multi-run fit as one count of epochs: done so far over all runs, of the runs planned."""
+
+    def __init__(self, progress, total: int) -> None:
+        self.progress, self.total, self.offset, self.current = progress, total, 0, 0
+
+    def phase(self):
+        """A progress callback for the next run, adding the epochs of the runs before it."""
+        self.offset += self.current
+        self.current = 0
+
+        def report(event: dict) -> None:
+            self.current = event["epochs"]
+            if self.progress:
+                self.progress({**event, "epoch": self.offset + event["epoch"], "epochs": self.total})
+        return report
+
+    def settle(self, ran: int, rest: int) -> None:
+        """The first run ran `ran` epochs (it may stop early); `rest` more are planned."""
+        self.current = ran
+        self.total = ran + rest
 
 
 def _combine(folders: list[Path], select: Path, out: Path, cfg: TrainConfig) -> Path:

@@ -54,9 +54,9 @@ train:
   profiles:
     demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
            hmm: {states: 12, components: 8, audio_features: 13},
-           models: [mean_pose, hmm, lstm_32, bilstm_attn_32]}
+           models: [bilstm_attn_32, lstm_32, hmm, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
             hmm: {states: 24, components: 12, audio_features: 13},
-            models: [mean_pose, hmm, lstm_256, bilstm_attn_128, bilstm_attn_256, bilstm_attn_512]}
+            models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, mean_pose]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)
