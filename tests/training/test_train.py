@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -52,7 +53,8 @@ def test_ddp_with_two_gloo_processes_keeps_ranks_in_step(tiny_shards, tmp_path):
                            "--out", str(tmp_path / "ddp"), *ARGS[:-4], "--epochs", "2", "--max-runs", "12"],
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    summaries = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    # two processes share the pipe: a rank's summary may follow the other's output on the same line
+    summaries = [json.loads(m) for m in re.findall(r'\{"best_val"[^{}]*\}', proc.stdout)]
     assert sorted(s["rank"] for s in summaries) == [0, 1] and {s["world"] for s in summaries} == {2}
     assert len({s["weights_sha"] for s in summaries}) == 1  # gradients were all-reduced
 
