@@ -401,13 +401,19 @@ def run(root: Path, opts: Options, console: Console) -> int:
     from .mutex import WorkspaceMutex
 
     started = time.monotonic()
-    job = Run(root, opts, console)
     if opts.dry_run:
+        plan(root, opts)
         return 0
+    plan(root, opts)  # a bad pipelines.yaml is reported before the workspace is taken
     mutex = WorkspaceMutex(root)
     mutex.acquire(" ".join(["a2f", "run", *sys.argv[2:]]) if sys.argv else "a2f run")
     if mutex.took_over:
         console.info(f"note: took over the workspace lock of pid {mutex.took_over.get('pid')}, which is no longer running")
+    try:  # the lock and hash cache are read only now, under the mutex: never a state another run has since changed
+        job = Run(root, opts, console)
+    except BaseException:
+        mutex.release()
+        raise
     old_int = signal.signal(signal.SIGINT, _on_signal)
     old_term = signal.signal(signal.SIGTERM, _on_signal)
     try:

@@ -297,6 +297,11 @@ def glob_items(root: Path, pattern: str) -> list[str]:
     return sorted(items)
 
 
+def substitute_cmd(cmd: str, item: str | None, params: dict[str, Any]) -> str:
+    """A cmd with ${item} and params put into each argument after splitting, quoted so that it splits back the same."""
+    return shlex.join(substitute(arg, item, params) for arg in shlex.split(cmd))
+
+
 def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
     """Items of a `{call: module:function}` foreach: function(params, workspace) -> list of item strings."""
     import importlib
@@ -316,7 +321,7 @@ def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
 def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
     """The concrete items of a stage now (a glob foreach reads the workspace)."""
     if stage.foreach is None:
-        return [Item(stage.name, None, stage.call, stage.cmd and substitute(stage.cmd, None, pipeline.params),
+        return [Item(stage.name, None, stage.call, stage.cmd and substitute_cmd(stage.cmd, None, pipeline.params),
                      stage.deps, stage.outs, stage.params)]
     if stage.foreach.kind == "glob":
         keys = glob_items(pipeline.root, stage.foreach.pattern)
@@ -331,7 +336,7 @@ def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
                 stage.name,
                 key,
                 stage.call,
-                stage.cmd and substitute(stage.cmd, key, pipeline.params),
+                stage.cmd and substitute_cmd(stage.cmd, key, pipeline.params),
                 tuple(norm_path(stage.name, f"deps (item '{key}')", substitute(d, key)) for d in stage.deps),
                 tuple(norm_path(stage.name, f"outs (item '{key}')", substitute(o, key)) for o in stage.outs),
                 tuple(substitute(p, key) for p in stage.params),
