@@ -1,4 +1,4 @@
-"""The demo's checked output: Table 1's order ours < LSTM < HMM < mean pose on the mean column.
+"""The demo's checked output: Table 1's order ours < LSTM < HMM < mean pose on the mean column (report's table1 summary).
 
 Usage: python bench/check_demo.py reports/rmse.json
 Prints every set of the simulated table and of the real-speech table (when the demo had real takes),
@@ -21,6 +21,7 @@ def check(name: str, models: dict) -> bool:
     cols = [c for c in models[ours[0]] if c in models["lstm"]]
     for c in cols:
         row = {k: models[k].get(c) for k in (*ours, "lstm", "hmm", "mean_pose")}
+        row = {(models["lstm"].get("model", "lstm") if k == "lstm" else k): v for k, v in row.items()}
         print(f"{name} {c:>5}: " + "  ".join(f"{k}={v:.4f}" for k, v in row.items() if v is not None))
     best = min(models[k]["mean"] for k in ours)
     chain = [best, models["lstm"]["mean"], models["hmm"]["mean"], models["mean_pose"]["mean"]]
@@ -34,9 +35,9 @@ def check(name: str, models: dict) -> bool:
 
 def main() -> int:
     report = json.loads(open(sys.argv[1]).read())
-    ok = check("simulated", report["models"]) if report["models"] or not report.get("real") else True
+    ok = check("simulated", report["table1"]) if report["models"] or not report.get("real") else True
     if report.get("real"):
-        ok = check("real", report["real"]) and ok
+        ok = check("real", report["table1_real"]) and ok
     return 0 if ok else 1
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -21,23 +22,46 @@ PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference onl
     "bilstm_attn_256": {"mean": 0.2891, "F1": 0.1817, "F2": 0.2336, "F3": 0.2819, "F4": 0.3648, "M1": 0.3624, "M2": 0.3104},
     "bilstm_attn_512": {"mean": 0.2883, "F1": 0.1821, "F2": 0.2328, "F3": 0.2798, "F4": 0.3661, "M1": 0.3589, "M2": 0.3098},
 }
-ROW_ORDER = ["hmm", "lstm", "bilstm_attn_128", "bilstm_attn_256", "bilstm_attn_512", "mean_pose"]
+ROW_ORDER = ["hmm", "lstm", "bilstm_attn", "mean_pose"]  # row groups, in Table 1's order; sizes ascending within
 LABELS = {"hmm": "HMM", "lstm": "LSTM", "mean_pose": "mean pose"}
 SETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the paper's sets come first in a table; any others follow
 MOVING_STD = 0.01  # a channel "moves" on a take set when its truth's std (0-1 scale) is above this
 
 
 def model_key(model_dir: Path) -> str:
-    """Report key of a model folder: mean_pose, hmm, lstm, or bilstm_attn_<hidden> (the paper's rows)."""
-    name = model_dir.name
-    return "lstm" if name.startswith("lstm") else name
+    """Report key of a model folder: its full name (mean_pose, hmm, lstm_256, bilstm_attn_256...)."""
+    return model_dir.name
+
+
+def _kind(key: str) -> tuple[str, int]:
+    m = re.match(r"^(lstm|bilstm_attn)_(\d+)$", key)
+    return (m.group(1), int(m.group(2))) if m else (key, 0)
+
+
+def row_order(keys) -> list[str]:
+    """Keys in Table 1's row order (HMM, LSTM, ours by size, mean pose), others after."""
+    rank = {k: i for i, k in enumerate(ROW_ORDER)}
+    return sorted(keys, key=lambda k: (rank.get(_kind(k)[0], len(rank)), _kind(k)[1], k))
 
 
 def label(key: str) -> str:
     """Row label in the Markdown table."""
-    if key.startswith("bilstm_attn_"):
-        return f"ours-{key.rsplit('_', 1)[1]}"
+    kind, size = _kind(key)
+    if kind == "bilstm_attn":
+        return f"ours-{size}"
+    if kind == "lstm":
+        return f"LSTM ({size})"
     return LABELS.get(key, key)
+
+
+def paper_rows(models: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """Table 1's keys (hmm, lstm, bilstm_attn_H, mean_pose) as a summary: 'lstm' is the LSTM size with the best mean."""
+    out = {k: v for k, v in models.items() if _kind(k)[0] != "lstm"}
+    lstms = [k for k in models if _kind(k)[0] == "lstm"]
+    if lstms:
+        best = min(lstms, key=lambda k: models[k]["mean"])
+        out["lstm"] = {**models[best], "model": best}
+    return out
 
 
 @dataclass
@@ -147,7 +171,8 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
     for table in tables.values():
         for row in table.values():
             row["mean"] = round(float(np.mean([v for k, v in row.items() if k != "mean"])), 5)
-    report = {"units": "0-1", "models": tables["simulated"], "real": tables["real"], "per_channel": per_channel,
+    report = {"units": "0-1", "models": tables["simulated"], "real": tables["real"],
+              "table1": paper_rows(tables["simulated"]), "table1_real": paper_rows(tables["real"]), "per_channel": per_channel,
               "external": external, "subsets": manifest["subsets"], "splits": manifest["splits"],
               "pinned": manifest.get("pinned", []), "paper_table1_reference": PAPER_TABLE1,
               "note": "RMSE over all valid frames of each set's held-out test takes, on its rig's recorded channels "

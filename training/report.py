@@ -8,14 +8,14 @@ import numpy as np
 
 from dataset.loader import TakeArrays
 
-from .evaluate import PAPER_TABLE1, ROW_ORDER, SETS, label
+from .evaluate import PAPER_TABLE1, SETS, label, row_order
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
 PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen
 
 
 def _keys(models: dict) -> list[str]:
-    return [k for k in ROW_ORDER if k in models] + sorted(k for k in models if k not in ROW_ORDER)
+    return row_order(models)
 
 
 def _cols(models: dict) -> list[str]:
@@ -84,7 +84,8 @@ def markdown(report: dict) -> str:
     lines += ["", "\\* pinned", "", "## The paper's Table 1 (their data; for reference, not comparable)", "",
               "| Algorithm | Mean | F1 | F2 | F3 | F4 | M1 | M2 |", "|---|---|---|---|---|---|---|---|"]
     for k, row in PAPER_TABLE1.items():
-        lines.append(f"| {label(k)} | " + " | ".join(f"{row[c]:.4f}" for c in ("mean", *SETS)) + " |")
+        name = "LSTM" if k == "lstm" else label(k)
+        lines.append(f"| {name} | " + " | ".join(f"{row[c]:.4f}" for c in ("mean", *SETS)) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -17,17 +17,21 @@ def test_report_has_table1_shape(tmp_path):
     shards = write_tiny_shards(tmp_path / "shards", subsets=("F1", "F2", "M1"))
     (tmp_path / "shards" / "subset=M1" / "split=test" / "part-00000.parquet").unlink()  # M1: no test takes
     models = tmp_path / "models"
-    for item in ("F/mean_pose", "F/hmm", "F/bilstm_attn_8", "F/lstm_8", "M/mean_pose"):
+    for item in ("F/mean_pose", "F/hmm", "F/bilstm_attn_8", "F/lstm_8", "F/lstm_16", "M/mean_pose"):
         out = models / item
         out.mkdir(parents=True)
         fit_item(item, shards, out, DEMO, log=lambda s: None)
     report, kept = evaluate(shards, models)
     assert report["units"] == "0-1"
-    assert set(report["models"]) == {"mean_pose", "hmm", "bilstm_attn_8", "lstm"}
+    assert set(report["models"]) == {"mean_pose", "hmm", "bilstm_attn_8", "lstm_8", "lstm_16"}  # sizes kept apart
+    assert report["models"]["lstm_8"] != report["models"]["lstm_16"]
+    best = min(("lstm_8", "lstm_16"), key=lambda k: report["models"][k]["mean"])
+    assert report["table1"]["lstm"] == {**report["models"][best], "model": best} and "lstm_8" not in report["table1"]
     for row in report["models"].values():
         assert "M1" not in row and "M2" not in row  # no test takes: left out, not zero
         assert abs(row["mean"] - (row["F1"] + row["F2"]) / 2) < 1e-4
     md = markdown(report)
+    assert "| LSTM (8) |" in md and "| LSTM (16) |" in md
     assert "| Algorithm | Mean | F1 | F2 |" in md and "**" in md and "paper's Table 1" in md
     written = plots(report, kept, models, tmp_path)
     assert (tmp_path / "rmse.png").stat().st_size > 1000 and (tmp_path / "curves_F1.png").exists()
