@@ -20,7 +20,7 @@ from capture.records import read_json
 
 from .features import pad_for_windows
 from .schema import SHARD_VERSION, matrix
-from .shard import MANIFEST
+from .shard import MANIFEST, sha256_file
 
 
 class RigMismatch(ValueError):
@@ -51,6 +51,25 @@ def read_manifest(root: Path) -> dict:
     return manifest
 
 
+def verify_files(root: Path, manifest: dict, subsets: list[str] | None, split: str | None) -> None:
+    """ValueError naming the first part file of the selection that is missing, unlisted, truncated or edited."""
+    listed = manifest.get("files") or {}
+
+    def chosen(rel: str) -> bool:
+        keys = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
+        return (not subsets or keys.get("subset") in subsets) and (not split or keys.get("split") == split)
+
+    on_disk = {f.relative_to(root).as_posix(): f for f in root.rglob("*.parquet")}
+    for rel in sorted(r for r in set(on_disk) | set(listed) if chosen(r)):
+        path = root / rel
+        if rel not in listed:
+            raise ValueError(f"{path}: not listed in {root / MANIFEST} (rerun shard)")
+        if rel not in on_disk:
+            raise ValueError(f"{path}: listed in {root / MANIFEST} but missing (rerun shard)")
+        if path.stat().st_size != listed[rel]["bytes"] or sha256_file(path) != listed[rel]["sha256"]:
+            raise ValueError(f"{path}: sha256 differs from {root / MANIFEST}: truncated or edited since it was written (rerun shard)")
+
+
 def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
     """The rig shared by `subsets`; RigMismatch names two subsets of different rigs."""
     rigs = {s: manifest["subsets"][s]["rig"] for s in subsets if s in manifest.get("subsets", {})}
@@ -68,6 +87,7 @@ def load_takes(root: Path, subsets: list[str] | None = None, split: str | None =
     dim = int(manifest["feature_dim"])
     rig = one_rig(manifest, subsets or sorted(manifest.get("subsets", {})), str(root))
     width = len(manifest["rigs"][rig]["channels"]) if rig else 0
+    verify_files(root, manifest, subsets, split)
     data = ds.dataset(root, format="parquet", partitioning="hive")
     expr = None
     if subsets:

@@ -69,7 +69,8 @@ def run_features(params: dict, ctx) -> None:
     ctx.log.info("features %s: %d frames x %d, %s rig %s", ctx.item, table.num_rows, p.dim, session.face_region, rig.name)
 
 
-def _sha256(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """Hex sha256 of a file's bytes."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while chunk := fh.read(1 << 20):
@@ -156,7 +157,7 @@ def _write_parts(table: pa.Table, out: Path, manifest: dict) -> None:
         f.rename(f.with_name(f"part-{int(f.stem.split('-')[1]):05d}.parquet"))
     for f in sorted(out.rglob("*.parquet")):
         rel = f.relative_to(out).as_posix()
-        manifest["files"][rel] = {"sha256": _sha256(f), "bytes": f.stat().st_size, "rows": pq.read_metadata(f).num_rows}
+        manifest["files"][rel] = {"sha256": sha256_file(f), "bytes": f.stat().st_size, "rows": pq.read_metadata(f).num_rows}
 
 
 def run_shards(params: dict, ctx) -> None:

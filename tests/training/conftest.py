@@ -11,6 +11,7 @@ import pytest
 
 from capture.rigs import builtin
 from dataset.schema import SHARD_VERSION, fixed_list, shard_schema
+from dataset.shard import sha256_file
 
 
 def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2), ("validation", 1), ("test", 1)),
@@ -45,7 +46,9 @@ def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2),
                 manifest["splits"].setdefault(subset, {}).setdefault(split, []).append(take)
             folder = root / f"subset={subset}" / f"split={split}"
             folder.mkdir(parents=True)
-            pq.write_table(pa.concat_tables(tables).replace_schema_metadata(None), folder / "part-00000.parquet")
+            part = folder / "part-00000.parquet"
+            pq.write_table(pa.concat_tables(tables).replace_schema_metadata(None), part)
+            manifest["files"][part.relative_to(root).as_posix()] = {"sha256": sha256_file(part), "bytes": part.stat().st_size}
     (root / "_manifest.json").write_text(json.dumps(manifest))
     return root
 

@@ -16,6 +16,9 @@ DEMO = {"epochs": 1, "lr": 0.003, "batch_runs": 2, "run_length": 10, "threads": 
 def test_report_has_table1_shape(tmp_path):
     shards = write_tiny_shards(tmp_path / "shards", subsets=("F1", "F2", "M1"))
     (tmp_path / "shards" / "subset=M1" / "split=test" / "part-00000.parquet").unlink()  # M1: no test takes
+    manifest = json.loads((shards / "_manifest.json").read_text())
+    del manifest["files"]["subset=M1/split=test/part-00000.parquet"]
+    (shards / "_manifest.json").write_text(json.dumps(manifest))
     models = tmp_path / "models"
     for item in ("F/mean_pose", "F/hmm", "F/bilstm_attn_8", "F/lstm_8", "F/lstm_16", "M/mean_pose"):
         out = models / item
