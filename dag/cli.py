@@ -25,7 +25,8 @@ def _run_opts(args: argparse.Namespace):
     return Options(targets=list(getattr(args, "targets", []) or []), force=getattr(args, "force", False),
                    single=getattr(args, "single", False), downstream=getattr(args, "downstream", False),
                    dry_run=getattr(args, "dry_run", False), keep_going=getattr(args, "keep_going", False),
-                   jobs=getattr(args, "jobs", 1) or 1, overrides=list(getattr(args, "set", []) or []))
+                   jobs=getattr(args, "jobs", 1) or 1, overrides=list(getattr(args, "set", []) or []),
+                   prune=getattr(args, "prune", False))
 
 
 def cmd_init(args: argparse.Namespace) -> int:
@@ -135,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--single", action="store_true", help="only the targets, not what they need")
         p.add_argument("--downstream", action="store_true", help="the targets and everything after them")
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param (recorded in the lock)")
+        p.add_argument("--prune", action="store_true",
+                       help="delete outputs of items no longer in the pipeline even under --set (status: say what that deletes)")
 
     p = sub.add_parser("run", help="run stale stages")
     run_flags(p)

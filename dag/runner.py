@@ -36,6 +36,7 @@ class Options:
     keep_going: bool = False
     jobs: int = 1
     overrides: list[str] = field(default_factory=list)
+    prune: bool = False  # delete the outputs of items no longer in the pipeline even under --set
 
 
 @dataclass
@@ -133,6 +134,12 @@ def removed_items(pipeline: Pipeline, lock: Lockfile, name: str, items: list[Ite
     return sorted(k for k in lock.stages.get(name, {}) if k and k not in current)
 
 
+def prunes(pipeline: Pipeline, opts: Options, name: str, item_filter: dict[str, set[str]]) -> bool:
+    """Whether a run deletes the removed items of stage `name`: only when the whole stage is selected, and the
+    removal is in the files themselves (no --set override) or --prune asks for it."""
+    return name not in item_filter and (opts.prune or not pipeline.overrides)
+
+
 def judge(pipeline: Pipeline, item: Item, lock: Lockfile, cache: HashCache, force: bool) -> Verdict:
     """An item's verdict now: its inputs and why it must rerun (no reasons: up to date)."""
     parts = current_parts(pipeline, item, cache)
@@ -159,9 +166,14 @@ def status(root: Path, opts: Options) -> list[Verdict]:
     changing: set[str] = set()
     for name in order:
         items = spec.expand(pipeline, pipeline.stages[name])
-        for key in removed_items(pipeline, lock, name, items):
-            verdicts.append(Verdict(Item(name, key, None, None, (), (), ()), ["item removed: its outputs will be deleted"], None))
-            changing.add(name)
+        if name not in item_filter:
+            deleting = prunes(pipeline, opts, name, item_filter)
+            for key in removed_items(pipeline, lock, name, items):
+                why = "item removed: its outputs will be deleted" if deleting else \
+                    "item removed: its outputs are kept (a2f run --prune deletes them)"
+                verdicts.append(Verdict(Item(name, key, None, None, (), (), ()), [why], None, maybe=not deleting))
+                if deleting:
+                    changing.add(name)
         ups = sorted(graph.upstream[name] & changing)
         for item in items:
             if name in item_filter and item.key not in item_filter[name]:
@@ -235,7 +247,7 @@ class Run:
         stage = self.pipeline.stages[name]
         items = spec.expand(self.pipeline, stage)
         removed = []
-        if name not in self.item_filter:
+        if prunes(self.pipeline, self.opts, name, self.item_filter):
             for key in removed_items(self.pipeline, self.lock, name, items):
                 for out in self.lock.get(name, key).get("outs") or []:
                     path = out.get("path")

@@ -1,0 +1,54 @@
+"""A temporary override never deletes data: removed items' outputs go only with --prune or a removal in the files."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import yaml
+
+from tests.conftest import a2f
+
+WRITE = "import sys, pathlib; pathlib.Path('out', sys.argv[1] + '.txt').write_text(sys.argv[1])"
+
+
+def _ws(tmp_path):
+    (tmp_path / "pipelines.yaml").write_text(
+        "stages:\n  make:\n"
+        f"    cmd: {json.dumps(f'{sys.executable} -c {json.dumps(WRITE)} ${{item}}')}\n"
+        "    foreach: {param: items}\n"
+        '    outs: ["out/${item}.txt"]\n')
+    (tmp_path / "params.yaml").write_text("items: [a, b, c]\n")
+    (tmp_path / "out").mkdir()
+    a2f(tmp_path, "run", check=True)
+    return tmp_path
+
+
+def _items(ws):
+    return set(yaml.safe_load((ws / "pipelines.lock").read_text())["stages"]["make"]["items"])
+
+
+def test_set_that_shrinks_a_foreach_keeps_the_other_outputs(tmp_path):
+    ws = _ws(tmp_path)
+    status = a2f(ws, "status", "--set", "items=[a]", check=True).stdout
+    assert "make@b (maybe): item removed: its outputs are kept (a2f run --prune deletes them)" in status
+    a2f(ws, "run", "--set", "items=[a]", check=True)
+    assert sorted(p.name for p in (ws / "out").iterdir()) == ["a.txt", "b.txt", "c.txt"] and _items(ws) == {"a", "b", "c"}
+    a2f(ws, "run", "--set", "items=[a]", "--prune", check=True)
+    assert sorted(p.name for p in (ws / "out").iterdir()) == ["a.txt"] and _items(ws) == {"a"}
+
+
+def test_removal_in_the_params_file_deletes(tmp_path):
+    ws = _ws(tmp_path)
+    (ws / "params.yaml").write_text("items: [a, c]\n")
+    assert "make@b: item removed: its outputs will be deleted" in a2f(ws, "status", check=True).stdout
+    a2f(ws, "run", check=True)
+    assert not (ws / "out" / "b.txt").exists() and _items(ws) == {"a", "c"}
+
+
+def test_status_and_run_of_one_item_agree_on_removed_items(tmp_path):
+    ws = _ws(tmp_path)
+    (ws / "params.yaml").write_text("items: [a, c]\n")
+    assert "make@b" not in a2f(ws, "status", "make@a", check=True).stdout
+    a2f(ws, "run", "make@a", check=True)
+    assert (ws / "out" / "b.txt").exists() and _items(ws) == {"a", "b", "c"}
