@@ -39,3 +39,16 @@ def test_baselines_refit_too(tiny_shards, tmp_path):
     out.mkdir()
     summary = fit_item("F/mean_pose", tiny_shards, out, {"refit": True}, log=lambda s: None)
     assert len(summary["fitted_on"]) == 6
+
+
+def test_without_validation_takes_the_summary_says_what_chose_the_model(tmp_path):
+    from tests.training.conftest import write_tiny_shards
+
+    shards = write_tiny_shards(tmp_path / "s", takes_per_split=(("train", 2), ("test", 1)))
+    out = tmp_path / "m"
+    out.mkdir()
+    logged = []
+    settings = {k: v for k, v in SETTINGS.items() if k not in ("refit", "ensemble")}
+    summary = fit_item("F/lstm_8", shards, out, settings, log=logged.append)
+    assert summary["selected_by"] == "training loss (no validation takes)"
+    assert any("no validation takes" in line for line in logged)
