@@ -111,6 +111,36 @@ def recover(root: Path, rel: str) -> str | None:
     return did
 
 
+def leftovers(root: Path, template: str, depth: int = 4) -> list[str]:
+    """Outs of a templated out path (`imported/${item}/`) that have a temp, old or set-aside sibling, found by
+    walking the template's fixed leading folders; hidden folders are not entered."""
+    fixed = []
+    for part in template.rstrip("/").split("/"):
+        if "${" in part:
+            break
+        fixed.append(part)
+    base = root.joinpath(*fixed) if fixed else root
+    found: list[str] = []
+
+    def walk(folder: Path, level: int) -> None:
+        try:
+            entries = list(os.scandir(folder))
+        except OSError:
+            return
+        for entry in entries:
+            name = entry.name
+            suffix = next((s for s in (TMP, OLD, BAK) if name.startswith(".") and name.endswith(s)), None)
+            if suffix:
+                rel = (Path(entry.path).parent / name[1:-len(suffix)]).relative_to(root).as_posix()
+                found.append(rel + ("/" if template.endswith("/") else ""))
+            elif level < depth and not name.startswith(".") and entry.is_dir(follow_symlinks=False):
+                walk(Path(entry.path), level + 1)
+
+    if base.is_dir():
+        walk(base, 1)
+    return sorted(found)
+
+
 def inside(root: Path, rel: str) -> bool:
     """Whether `rel` resolves (through links) to a place inside the workspace."""
     real_root = os.path.realpath(root)

@@ -236,6 +236,9 @@ class Run:
             if stage.foreach is None or stage.foreach.kind != "glob":
                 for item in spec.expand(self.pipeline, stage):
                     outs.update(item.outs)
+            for template in stage.outs:  # items never locked (a new take killed mid-stage) leave temp siblings too
+                if "${" in template:
+                    outs.update(fsutil.leftovers(self.root, template))
             for out in sorted(outs):
                 if fsutil.inside(self.root, out):
                     did = fsutil.recover(self.root, out)

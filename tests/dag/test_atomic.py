@@ -137,3 +137,15 @@ def test_stage_that_writes_no_output_fails(ws):
     (ws / "pipelines.yaml").write_text("stages:\n  lazy:\n    call: steps:lazy\n    outs: [nothing.txt]\n")
     proc = a2f(ws, "run")
     assert proc.returncode == 1 and "lazy: stage did not write out nothing.txt" in proc.stderr
+
+
+def test_recovery_sweeps_temporary_outs_of_items_never_locked(ws):
+    """A kill inside a new item leaves `copied/.zz.a2f-tmp`; downstream globs must never see it as a take."""
+    a2f(ws, "run", check=True)
+    ghost = ws / "copied" / ".zz.a2f-tmp"
+    ghost.mkdir()
+    (ghost / "take.txt").write_text("half")
+    proc = a2f(ws, "run")
+    assert proc.returncode == 0, proc.stderr
+    assert "recovered copied/zz/: removed unfinished output" in proc.stderr + proc.stdout
+    assert not ghost.exists() and sorted(p.name for p in (ws / "copied").iterdir()) == ["a", "b"]
