@@ -11,6 +11,7 @@ from pathlib import Path
 
 import xxhash
 
+from .errors import UserError
 from .fsutil import atomic_write_bytes
 
 CACHE_VERSION = 1
@@ -93,7 +94,7 @@ class HashCache:
         size = 0
         count = 0
         base = rel.rstrip("/")
-        for sub, fst in _walk(full, base):
+        for sub, fst in _walk(full, base, self.root):
             digest = self.file_hash(sub, fst)
             listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
             size += fst.st_size
@@ -119,19 +120,30 @@ class HashCache:
                 self._dirty = True
 
 
-def _walk(full: Path, rel: str):
-    """Yield (relative path, stat) of every file under a folder, sorted, skipping runner temp entries."""
-    stack = [(str(full), rel)]
+def _walk(full: Path, rel: str, root: Path):
+    """(relative path, stat) of every file under a folder, sorted, skipping runner temp entries.
+
+    Links to folders are followed only inside the workspace, and a link back into a folder already on
+    the way down is a loop: both are a one-line UserError naming the link.
+    """
+    real_root = os.path.realpath(root)
+    stack = [(str(full), rel, (os.path.realpath(full),))]
     found: list[tuple[str, os.stat_result]] = []
     while stack:
-        path, relp = stack.pop()
+        path, relp, above = stack.pop()
         with os.scandir(path) as it:
             for entry in it:
                 if entry.name.endswith((".a2f-tmp", ".a2f-old", ".a2f-bak")):
                     continue
                 sub = f"{relp}/{entry.name}"
                 if entry.is_dir():
-                    stack.append((entry.path, sub))
+                    real = os.path.realpath(entry.path)
+                    if entry.is_symlink():
+                        if real != real_root and not real.startswith(real_root + os.sep):
+                            raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)
+                        if any(a == real or a.startswith(real + os.sep) for a in above):  # leads to itself or above
+                            raise UserError(f"{sub}: a symlink loop (it leads back to {os.path.relpath(real, real_root)})", code=2)
+                    stack.append((entry.path, sub, (*above, real)))
                 else:
                     try:
                         found.append((sub, entry.stat()))

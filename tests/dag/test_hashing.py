@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from dag.hashing import HashCache
+from tests.conftest import a2f
 
 
 def _make(root, n=20):
@@ -48,3 +49,22 @@ def test_folder_hash_depends_on_names_and_content(tmp_path):
     os.rename(tmp_path / "d" / "f0.bin", tmp_path / "d" / "renamed.bin")
     assert cache.hash_path("d/").hash != h1
     assert cache.hash_path("missing/").hash is None
+
+
+def test_symlink_loop_is_one_line_not_eloop(ws):
+    import os
+
+    os.symlink("..", ws / "data" / "a" / "up")  # data/a/up -> data: a loop
+    proc = a2f(ws, "status")
+    assert proc.returncode == 2 and "data/a/up: a symlink loop (it leads back to data)" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_links_out_of_the_workspace_are_not_followed(ws, tmp_path_factory):
+    import os
+
+    outside = tmp_path_factory.mktemp("archive")
+    (outside / "secret.txt").write_text("x")
+    os.symlink(outside, ws / "data" / "a" / "archive")
+    proc = a2f(ws, "status")
+    assert proc.returncode == 2 and "data/a/archive: a symlink to" in proc.stderr and "outside the workspace" in proc.stderr
