@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,15 +14,54 @@ def _segments(path: str) -> list[str]:
     return [s for s in path.rstrip("/").split("/") if s]
 
 
+_SPECIAL = re.compile(r"\$\{[^}]*\}|[*?\[]")
+_SPANNING = ("${item}", "${item.parent}")  # item values may hold '/': these can cover several segments
+
+
+def _fixed(seg: str) -> tuple[str, str, bool]:
+    """A segment pattern's fixed prefix and suffix, and whether it is a pattern at all."""
+    marks = list(_SPECIAL.finditer(seg))
+    if not marks:
+        return seg, seg, False
+    return seg[: marks[0].start()], seg[marks[-1].end():], True
+
+
+def _regex(seg: str) -> str:
+    out, pos = [], 0
+    for m in _SPECIAL.finditer(seg):
+        out.append(re.escape(seg[pos:m.start()]))
+        tok = m.group(0)
+        out.append("." if tok == "?" else "[^/]" if tok == "[" else ".*")
+        pos = m.end()
+    return "".join(out) + re.escape(seg[pos:])
+
+
+def _could_match(x: str, y: str, spans: bool) -> bool:
+    """Whether two segment patterns can stand for the same segment (only its start, when a value may span)."""
+    (px, sx, x_pat), (py, sy, y_pat) = _fixed(x), _fixed(y)
+    if not (px.startswith(py) or py.startswith(px)):
+        return False
+    if spans:
+        return True  # the rest may lie in later segments
+    if not x_pat and not y_pat:
+        return x == y
+    if not x_pat or not y_pat:
+        pattern, literal = (y, x) if not x_pat else (x, y)
+        return re.fullmatch(_regex(pattern), literal) is not None
+    return sx.endswith(sy) or sy.endswith(sx)
+
+
 def overlap(a: str, b: str) -> bool:
-    """Whether two declared paths (patterns allowed) are equal or one lies inside the other."""
+    """Whether two declared paths (templates and globs allowed) can be equal or one lie inside the other.
+
+    A templated segment is matched as a pattern by its fixed prefix and suffix: `out/per-${item}.txt`
+    never meets `out/gen.txt`, while `out/${item}.txt` may (item `gen`)."""
     for x, y in zip(_segments(a), _segments(b)):
-        if "${" in x or "${" in y:
-            return True  # an item may span several segments: assume the rest matches
-        if any(c in x + y for c in "*?["):
-            continue
-        if x != y:
+        spans = any(v in x or v in y for v in _SPANNING)
+        if not _could_match(x, y, spans):
             return False
+        if spans:
+            return True
     return True
 
 
