@@ -1,4 +1,4 @@
-"""Version of a stage's code: a hash over its module and the same-package modules it imports."""
+"""Version of a stage's code: a hash over its module, the project modules it imports, and their packages' data files."""
 
 from __future__ import annotations
 
@@ -86,6 +86,21 @@ def code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
     return _hashes[key]
 
 
+def _site(base: Path) -> bool:
+    return any(part in ("site-packages", "dist-packages") for part in base.parts)
+
+
+def _data_files(paths: list[Path]) -> dict[Path, str]:
+    """Files under the `data/` folder of every package the stage's modules belong to."""
+    out: dict[Path, str] = {}
+    for folder in sorted({p.parent for p in paths if (p.parent / "__init__.py").is_file()}):
+        data = folder / "data"
+        if data.is_dir():
+            for f in sorted(x for x in data.rglob("*") if x.is_file() and "__pycache__" not in x.parts):
+                out[f] = hashlib.sha256(f.read_bytes()).hexdigest()
+    return out
+
+
 def _code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
     module = call.split(":")[0]
     top = module.split(".")[0]
@@ -93,18 +108,23 @@ def _code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
     if entry is None:
         return "missing", {}
     base = entry.parents[len(module.split(".")) - (0 if entry.name == "__init__.py" else 1)]
+    # project modules are those beside the entry's top package (other packages of the checkout or workspace);
+    # where that is a site folder, only the entry's own package is the project's
+    project = (lambda n: n.split(".")[0] == top) if _site(base) else (lambda n: _in(base, n) is not None)
     seen: dict[str, tuple[Path, str]] = {}
     todo = [module]
     while todo:
         name = todo.pop()
         if name in seen:
             continue
-        path = entry if name == module else _in(base, name)  # same package: beside the entry, never imported
+        path = entry if name == module else _in(base, name)  # found beside the entry, never imported
         if path is None:
             continue
         digest, imported = _imports(path, name)
         seen[name] = (path, digest)
-        todo.extend(n for n in imported if n.split(".")[0] == top and n not in seen)
+        todo.extend(n for n in imported if n not in seen and project(n))
+    for path, digest in _data_files([p for p, _ in seen.values()]).items():
+        seen[f"data:{path.relative_to(base).as_posix()}"] = (path, digest)
     combined = hashlib.sha256()
     files: dict[str, str] = {}
     for name in sorted(seen):

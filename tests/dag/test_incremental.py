@@ -130,3 +130,23 @@ def test_dry_run_runs_nothing(ws):
     proc = a2f(ws, "run", "--dry-run", check=True)
     assert "copy@a: never run" in proc.stdout
     assert runs(ws) == [] and not (ws / "pipelines.lock").exists()
+
+
+def test_code_version_follows_other_project_packages_and_their_data(ws):
+    """Editing a module of another package the stage imports, or a data file of it, makes the stage stale."""
+    lib = ws / "chanlib"
+    (lib / "data").mkdir(parents=True)
+    (lib / "__init__.py").write_text("from .order import ORDER\n")
+    (lib / "order.py").write_text("ORDER = 1\n")
+    (lib / "data" / "channels.csv").write_text("index,name\n0,JawOpen\n")
+    (ws / "steps.py").write_text("import chanlib\n" + (ws / "steps.py").read_text())
+    a2f(ws, "run", check=True)
+    runs(ws)
+    assert "up to date" in a2f(ws, "status", check=True).stdout
+    (lib / "order.py").write_text("ORDER = 2\n")
+    assert "code changed: chanlib/order.py" in a2f(ws, "status", check=True).stdout
+    a2f(ws, "run", check=True)
+    runs(ws)
+    (lib / "data" / "channels.csv").write_text("index,name\n0,JawClose\n")
+    status = a2f(ws, "status", check=True).stdout
+    assert "code changed: chanlib/data/channels.csv" in status and "copy@a" in status
