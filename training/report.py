@@ -92,7 +92,8 @@ def markdown(report: dict) -> str:
 def _bars(res: dict, path: Path, title: str) -> Path:
     import matplotlib.pyplot as plt
 
-    keys, cols = _keys(res), _cols(res)[1:] + ["mean"]
+    keys, sets = _keys(res), _cols(res)[1:]
+    cols = sets + (["mean"] if len(sets) > 1 else [])  # one set: its mean is itself
     fig, ax = plt.subplots(figsize=(9, 4))
     width = 0.8 / max(len(keys), 1)
     for i, k in enumerate(keys):
