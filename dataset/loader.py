@@ -51,6 +51,16 @@ def read_manifest(root: Path) -> dict:
     return manifest
 
 
+def shards_key(manifest: dict) -> str:
+    """A content key of a shard dataset: its files' sha256, its splits and feature params."""
+    import hashlib
+    import json
+
+    blob = json.dumps({"files": {k: v["sha256"] for k, v in (manifest.get("files") or {}).items()},
+                       "splits": manifest.get("splits"), "features": manifest.get("features")}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+
+
 def verify_files(root: Path, manifest: dict, subsets: list[str] | None, split: str | None) -> None:
     """ValueError naming the first part file of the selection that is missing, unlisted, truncated or edited."""
     listed = manifest.get("files") or {}

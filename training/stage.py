@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
-from dataclasses import fields, replace
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dataset.loader import TakeArrays, load_takes, read_manifest
+from dataset.loader import TakeArrays, load_takes, read_manifest, shards_key
 
 from .items import parse_item, profile
 from .trainer import TrainConfig, train
@@ -20,6 +21,21 @@ __all__ = ["actor_subsets", "fit_item", "parse_item", "profile", "run"]
 def actor_subsets(manifest: dict, actor: str) -> list[str]:
     """The subsets whose takes are the actor's, as the shards' manifest records them."""
     return sorted(s for s, rec in (manifest.get("subsets") or {}).items() if rec["actor"] == actor)
+
+
+RESUME_KEY = "shards.key"
+
+
+def _claim(work: Path, key: str, log) -> None:
+    """Keep a resume folder only if it was filled from the same shards; else start afresh (new takes, other splits)."""
+    marker = work / RESUME_KEY
+    if work.exists() and (not marker.is_file() or marker.read_text(encoding="utf-8").strip() != key):
+        import shutil
+
+        log(f"{work}: checkpoints of a killed run on other shards or settings: starting afresh")
+        shutil.rmtree(work)
+    work.mkdir(parents=True, exist_ok=True)
+    marker.write_text(key + "\n", encoding="utf-8")
 
 
 def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays], dict]:
@@ -33,7 +49,8 @@ def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays
     if not train_takes:
         raise ValueError(f"{shards}: no training takes for actor {actor} ({', '.join(subsets)})")
     rig = manifest["rigs"][manifest["subsets"][subsets[0]]["rig"]]
-    return train_takes, val_takes, {"rig": rig, "features": manifest["features"], "subsets": subsets}
+    return train_takes, val_takes, {"rig": rig, "features": manifest["features"], "subsets": subsets,
+                                    "key": shards_key(manifest)}
 
 
 def _fit_baseline(kind: str, takes: list[TakeArrays], out: Path, channels: np.ndarray, settings: dict[str, Any]) -> dict:
@@ -152,6 +169,8 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
         known = {f.name for f in fields(TrainConfig)}
         cfg = TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known and k not in ("model", "hidden")})
         work = workdir or out
+        if workdir is not None:  # a killed run resumes only on the same shards and settings
+            _claim(workdir, hashlib.sha256(f"{info['key']}:{json.dumps(asdict(cfg), sort_keys=True)}".encode()).hexdigest()[:32], log)
         result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"]},
                                       log, progress)
         summary = {"model": kind, "hidden": hidden, **result}

@@ -52,3 +52,29 @@ def test_without_validation_takes_the_summary_says_what_chose_the_model(tmp_path
     summary = fit_item("F/lstm_8", shards, out, settings, log=logged.append)
     assert summary["selected_by"] == "training loss (no validation takes)"
     assert any("no validation takes" in line for line in logged)
+
+
+def test_killed_run_is_not_resumed_on_other_shards(tmp_path):
+    from tests.training.conftest import write_tiny_shards
+
+    old = write_tiny_shards(tmp_path / "old", seed=0)
+    new = write_tiny_shards(tmp_path / "new", seed=1)  # takes arrived or changed since the kill
+    work = tmp_path / "resume"
+    settings = {"epochs": 2, "lr": 0.003, "batch_runs": 2, "run_length": 10, "threads": 1, "max_runs_per_epoch": 4}
+    (tmp_path / "o1").mkdir()
+    fit_item("F/lstm_8", old, tmp_path / "o1", settings, log=lambda s: None, workdir=work)  # left behind, as by a kill
+    assert (work / "last.pt").is_file()
+    logged = []
+    (tmp_path / "o2").mkdir()
+    fit_item("F/lstm_8", new, tmp_path / "o2", {**settings, "epochs": 3}, log=logged.append, workdir=work)
+    assert not any("resumed from" in line for line in logged)
+    assert any("other shards or settings: starting afresh" in line for line in logged)
+    assert ckpt.load(tmp_path / "o2" / "last.pt")["epoch"] == 3
+    logged.clear()
+    (tmp_path / "o3").mkdir()
+    fit_item("F/lstm_8", new, tmp_path / "o3", {**settings, "epochs": 3}, log=logged.append, workdir=work)
+    assert any("resumed from" in line for line in logged)  # same shards and settings: the killed run goes on
+    logged.clear()
+    (tmp_path / "o4").mkdir()
+    fit_item("F/lstm_8", new, tmp_path / "o4", {**settings, "epochs": 4}, log=logged.append, workdir=work)
+    assert any("starting afresh" in line for line in logged)  # other settings: afresh, not an error
