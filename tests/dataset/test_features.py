@@ -44,6 +44,11 @@ def test_frame_k_sees_two_video_frames_of_audio(speech):
 def test_windows_are_centred_zero_copy_views():
     feats = np.arange(100 * 39, dtype=np.float32).reshape(100, 39)
     w = windows(feats, FeatureParams())
-    assert w.shape == (100, 64, 39) and np.shares_memory(w, w.base if w.base is not None else w)
+    assert w.shape == (100, 64, 39)
+    assert np.shares_memory(w[0], w[1]) and not np.shares_memory(w, feats)  # overlapping views of one padded copy
+    root = w
+    while root.base is not None:
+        root = root.base
+    assert root.nbytes == (100 + 63) * 39 * 4  # that copy is the padded take, not 100 windows of 64 frames
     assert np.array_equal(w[50], feats[18:82])  # 32 before, 31 after
     assert np.array_equal(w[0, :32], np.repeat(feats[:1], 32, axis=0))  # edge frames repeated
