@@ -88,20 +88,28 @@ def _merge(cat: Catalog, doc: Any, where: str) -> None:
         cat.subsets[str(name)] = decl
 
 
+def _read_mapping(path: Path) -> dict:
+    """A YAML file's top-level mapping ({} when absent); RigError naming the file when it is not one."""
+    if not path.is_file():
+        return {}
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise RigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(doc, dict):
+        raise RigError(f"{path}: expected a mapping at the top level")
+    return doc
+
+
 def load(root: Path, params: dict | None = None) -> Catalog:
     """The catalog of a workspace: params.yaml `catalog:` (read here unless given) and catalog.yaml."""
     if params is None:
-        path = root / "params.yaml"
-        params = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}) if path.is_file() else {}
+        params = _read_mapping(root / "params.yaml")
     cat = Catalog(root)
     _merge(cat, params.get("catalog"), "params.yaml: catalog")
     reg = root / REGISTRY
-    if reg.is_file():
-        try:
-            cat.registered = yaml.safe_load(reg.read_text(encoding="utf-8")) or {}
-        except yaml.YAMLError as exc:
-            raise RigError(f"{reg}: not valid YAML ({str(exc).splitlines()[0]})") from None
-        _merge(cat, cat.registered, str(reg))
+    cat.registered = _read_mapping(reg)
+    _merge(cat, cat.registered, str(reg))
     for name, decl in cat.subsets.items():
         cat.rig(decl.rig)  # a subset must name a known rig
     return cat

@@ -114,10 +114,9 @@ def moving(takes: list[TakeArrays]) -> np.ndarray:
     return rec & (stack.std(axis=0) > MOVING_STD)
 
 
-def _score_set(model: Model, takes: list[TakeArrays]) -> tuple[float, dict[str, float], np.ndarray]:
+def _score_set(model: Model, takes: list[TakeArrays], chans: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
     preds = model.predict(takes)
     width = takes[0].targets.shape[1]
-    chans = moving(takes)
     per = {model.rig.channels[j]: round(rmse(preds, takes, np.eye(width, dtype=bool)[j]), 5) for j in np.flatnonzero(chans)}
     return round(rmse(preds, takes), 5), per, preds[0]
 
@@ -165,8 +164,9 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
         if not takes:
             continue  # sets with no test takes are left out, not zero
         table = tables["simulated" if rec["simulated"] else "real"]
+        chans = moving(takes)
         for m in trained[rec["actor"]]:
-            table.setdefault(m.key, {})[subset], per_channel.setdefault(m.key, {})[subset], first = _score_set(m, takes)
+            table.setdefault(m.key, {})[subset], per_channel.setdefault(m.key, {})[subset], first = _score_set(m, takes, chans)
             kept.setdefault(subset, {"take": takes[0], "rig": rig, "preds": {}})["preds"][m.key] = first
     for table in tables.values():
         for row in table.values():

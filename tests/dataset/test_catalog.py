@@ -104,3 +104,10 @@ def test_loader_refuses_subsets_of_two_rigs(tmp_path):
     (root / "_manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(RigMismatch, match=r"subsets F1 \(rig faceshift51\) and T1 \(rig toy6\) cannot be mixed"):
         load_takes(root, ["F1", "T1"], "train")
+
+
+def test_unreadable_params_yaml_is_one_line_and_writes_nothing(ws, tmp_path):
+    (ws / "params.yaml").write_text((ws / "params.yaml").read_text() + "catalog: [unclosed\n")
+    proc = _add(ws, write_take(tmp_path / "a", 0), "a", "--rig", "toy6")
+    assert proc.returncode == 2 and "params.yaml: not valid YAML" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (ws / "raw" / "T1").exists()
