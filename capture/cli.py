@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import sys
 import time
@@ -14,6 +13,8 @@ from .session import SUBSETS
 
 
 def _one(job: tuple[str, int, float, int, bool, str, bool]) -> tuple[str, float, float]:
+    from dag import durable
+
     from .sim.export import write_take
     from .sim.faults import FaultConfig
     from .sim.performer import perform
@@ -21,13 +22,8 @@ def _one(job: tuple[str, int, float, int, bool, str, bool]) -> tuple[str, float,
     subset, index, seconds, seed, faults, out, video = job
     t0 = time.process_time()
     take = perform(subset, index, seconds, seed, FaultConfig() if faults else FaultConfig.none())
-    final = Path(out) / subset / take.take_id
-    tmp = final.with_name(f".{take.take_id}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    write_take(take, tmp, video=video)
-    shutil.rmtree(final, ignore_errors=True)
-    os.replace(tmp, final)
+    with durable.replacing(Path(out) / subset / take.take_id, folder=True) as tmp:
+        write_take(take, tmp, video=video)
     return f"{subset}/{take.take_id}", len(take.audio) / 48000, time.process_time() - t0
 
 
@@ -70,13 +66,14 @@ def cmd_capture(args: argparse.Namespace) -> int:
     from dag.errors import UserError
 
     from .session import Session, SessionError
+    from .wav import AudioError
 
     if args.recover:
         from .replay import recover_take
 
         try:
             session = recover_take(Path(args.recover))
-        except SessionError as exc:
+        except (SessionError, AudioError) as exc:
             raise UserError(str(exc), code=2) from None
         print(f"recovered {args.recover}: {session.counts.frames} frames, ends at {session.capture_end:.3f} s")
         return 0
@@ -126,6 +123,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
 def cmd_preview(args: argparse.Namespace) -> int:
     """`a2f preview TAKE_DIR -o take.mp4`."""
+    from dag import durable
     from dag.errors import UserError
 
     from .preview import render_preview
@@ -135,15 +133,10 @@ def cmd_preview(args: argparse.Namespace) -> int:
     folder, out = Path(args.take), Path(args.o)
     if not folder.is_dir():
         raise UserError(f"{folder}: no such take folder", code=2)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     try:
-        n = render_preview(folder, tmp)
+        with durable.replacing(out) as tmp:
+            n = render_preview(folder, tmp)
     except (SessionError, AudioError) as exc:
-        tmp.unlink(missing_ok=True)
         raise UserError(str(exc), code=2) from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    os.replace(tmp, out)
     print(f"wrote {out}: {n} frames")
     return 0

@@ -6,17 +6,19 @@ import shutil
 from pathlib import Path
 
 from . import journal as J
-from . import rig
+from . import rig, wav
 from .session import Counts, Session, SessionError
 
 COPIED = ("audio.wav", "audio_clock.csv", "solver.csv", "truth.json")
 
 
-def replay_take(fixture: Path, out: Path, crash_safe: bool = False, speed: float | None = None) -> Session:
+def replay_take(fixture: Path, out: Path, crash_safe: bool = False, speed: float | None = None,
+                fixture_ref: str | None = None) -> Session:
     """Replay `fixture` (a session folder, RGB-D or audio-only) into the empty folder `out`.
 
     With `crash_safe`, session.json is written first in state 'recording' and every frame is journalled,
-    so a killed replay can be finished by `recover_take`, as a killed live capture can.
+    so a killed replay can be finished by `recover_take`, as a killed live capture can. `fixture_ref` is how
+    session.json names the fixture (a workspace-relative path; the folder's name by default).
     """
     session = Session.read(fixture)
     for name in ("audio.wav", session.solver):
@@ -29,7 +31,7 @@ def replay_take(fixture: Path, out: Path, crash_safe: bool = False, speed: float
     for name in COPIED:
         if (fixture / name).is_file():
             shutil.copy2(fixture / name, out / name)
-    session.camera = {"model": f"replay:{fixture.name}", "serial": "", "fixture": str(fixture)}
+    session.camera = {"model": f"replay:{fixture.name}", "serial": "", "fixture": fixture_ref or fixture.name}
     session.source = "replay"
     if session.video:
         journal = J.Journal(out) if crash_safe else None
@@ -66,6 +68,9 @@ def recover_take(folder: Path) -> Session:
     session = Session.read(folder)
     if session.state != "recording":
         raise SessionError(f"{folder}/session.json: field state: '{session.state}': nothing to recover")
+    audio = folder / session.audio.file
+    if audio.is_file():
+        wav.check_repairable(audio)  # refuse before anything in the take is changed
     rgb = {seq: (ts, f) for seq, ts, f in J.read(folder, "rgb")}
     depth = {seq: (ts, f) for seq, ts, f in J.read(folder, "depth")}
     if not rgb:
@@ -76,10 +81,8 @@ def recover_take(folder: Path) -> Session:
     frames = ((s, (rgb.get(s) or depth[s])[0], rgb.get(s, (0, None))[1], depth.get(s, (0, None))[1])
               for s in sorted(set(rgb) | set(depth)))
     stats = rig.record_frames(folder, frames, None, session.fps)
-    if (folder / session.audio.file).is_file():
-        from . import wav
-
-        wav.repair(folder / session.audio.file)  # a live recorder's header sizes are patched only at the end
+    if audio.is_file():
+        wav.repair(audio)  # a live recorder's header sizes are patched only at the end
     _finalise(session, stats["rgb"], session.counts.audio_xruns)
     session.state = "recovered"
     session.video = {"rgb": rig.RGB_VIDEO, "rgb_meta": rig.RGB_META, "depth": rig.DEPTH_FILE}

@@ -3,13 +3,52 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-SCHEMA_VERSION = 2  # 2: rig and split fields (version 1 records read as faceshift51, split unpinned)
+SCHEMA_VERSION = 3  # 2: rig and split fields (version 1 read as faceshift51, unpinned); 3: solver_time_shift_s (older: 0)
 SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the subsets the synthetic performer can play
 SPLITS = ("train", "validation", "test")
+
+
+_NUMBER = (int, float)
+_TYPES = {  # field -> accepted JSON types (bool is never a number here)
+    "take_id": str, "subset": str, "actor_id": str, "script": str, "face_region": str, "rig": str,
+    "split": (str, type(None)), "fps": _NUMBER, "camera": dict, "calibration": (dict, type(None)),
+    "capture_start": _NUMBER, "capture_end": _NUMBER, "solver": str, "solver_time_shift_s": _NUMBER, "video": dict, "source": str, "state": str,
+    "audio.file": str, "audio.sample_rate": int, "audio.channels": int, "audio.first_sample_time": _NUMBER,
+    "audio.xruns": int, "audio.locked": bool, "counts.frames": int, "counts.dropped_frames": int,
+    "counts.audio_xruns": int,
+}
+
+
+def _check_types(session: "Session", path: Path) -> None:
+    for key, kinds in _TYPES.items():
+        obj = session
+        for part in key.split("."):
+            obj = getattr(obj, part)
+        bad_bool = isinstance(obj, bool) and kinds is not bool
+        if bad_bool or not isinstance(obj, kinds):
+            names = " or ".join(k.__name__.replace("NoneType", "null") for k in (kinds if isinstance(kinds, tuple) else (kinds,)))
+            raise SessionError(f"{path}: field {key}: {json.dumps(obj)[:40]} is not {names}")
+    for key in ("fps", "capture_start", "capture_end", "solver_time_shift_s", "audio.first_sample_time"):
+        obj = session
+        for part in key.split("."):
+            obj = getattr(obj, part)
+        if obj != obj or obj in (float("inf"), float("-inf")):
+            raise SessionError(f"{path}: field {key}: must be a finite number")
+
+
+_LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def check_label(flag: str, value: str) -> str:
+    """A subset, actor, take or rig name usable as one folder name; ValueError naming the flag otherwise."""
+    if not isinstance(value, str) or not _LABEL.match(value) or ".." in value:
+        raise ValueError(f"{flag} {value!r}: use letters, digits, '_', '-' and '.' (no path separators)")
+    return value
 
 
 class SessionError(ValueError):
@@ -58,6 +97,7 @@ class Session:
     capture_end: float = 0.0
     counts: Counts = field(default_factory=Counts)
     solver: str = "solver.csv"
+    solver_time_shift_s: float = 0.0  # added to the export's times to put them on the capture clock (attach-solver)
     video: dict[str, str] = field(default_factory=dict)  # stream name -> file, empty when no video
     source: str = "capture"  # capture | replay | simulate | add-take
     state: str = "complete"  # recording (a crash left it; `a2f capture --recover`) | complete | recovered
@@ -68,13 +108,11 @@ class Session:
         return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
 
     def write(self, folder: Path) -> Path:
-        """Write session.json into a take folder (atomically: a crash leaves the old or the new)."""
-        import os
+        """Write session.json into a take folder (durably: a crash leaves the old or the new)."""
+        from dag import durable
 
         path = folder / "session.json"
-        tmp = folder / ".session.json.tmp"
-        tmp.write_text(self.to_json(), encoding="utf-8")
-        os.replace(tmp, path)
+        durable.write_text(path, self.to_json())
         return path
 
     @classmethod
@@ -87,7 +125,7 @@ class Session:
         if not isinstance(doc, dict):
             raise SessionError(f"{path}: expected a JSON object")
         version = doc.get("schema_version")
-        if version == 1:
+        if version in (1, 2):
             doc["schema_version"] = SCHEMA_VERSION
         elif version != SCHEMA_VERSION:
             raise SessionError(f"{path}: field schema_version: {version!r} is not supported (expected {SCHEMA_VERSION})")
@@ -97,11 +135,15 @@ class Session:
             session = cls(audio=audio, counts=counts, **doc)
         except TypeError as exc:
             raise SessionError(f"{path}: {exc}") from None
+        _check_types(session, path)
         if session.face_region not in ("lower", "upper", "full"):
             raise SessionError(f"{path}: field face_region: {session.face_region!r} is not 'lower', 'upper' or 'full'")
         if session.split is not None and session.split not in SPLITS:
             raise SessionError(f"{path}: field split: {session.split!r} is not one of {', '.join(SPLITS)}")
-        for name, value in (("solver", session.solver), ("audio.file", session.audio.file)):
+        if not isinstance(session.video, dict):
+            raise SessionError(f"{path}: field video: expected an object of stream name -> file")
+        files = [("solver", session.solver), ("audio.file", session.audio.file)]
+        for name, value in [*files, *((f"video.{k}", v) for k, v in session.video.items())]:
             if not isinstance(value, str) or not value or "/" in value or "\\" in value or value in (".", ".."):
                 raise SessionError(f"{path}: field {name}: {value!r} must name a file inside the take folder")
         if not session.fps or session.fps <= 0:

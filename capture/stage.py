@@ -51,5 +51,8 @@ def replay(params: dict[str, Any], ctx) -> None:
     """Replay the item's fixture through the capture pipeline into the raw session folder."""
     from .replay import replay_take
 
-    session = replay_take(ctx.deps[0], ctx.outs[0])
-    ctx.log.info("replayed %s: %d frames, %d dropped", ctx.deps[0], session.counts.frames, session.counts.dropped_frames)
+    import os
+
+    ref = os.path.relpath(ctx.deps[0], ctx.root).replace(os.sep, "/")  # records name paths relative to the workspace
+    session = replay_take(ctx.deps[0], ctx.outs[0], fixture_ref=ref)
+    ctx.log.info("replayed %s: %d frames, %d dropped", ref, session.counts.frames, session.counts.dropped_frames)

@@ -74,15 +74,26 @@ def _header(rate: int, channels: int, data_bytes: int) -> bytes:
             b"data" + struct.pack("<I", data_bytes))
 
 
+def check_repairable(path: Path) -> bytes:
+    """The 44-byte header of a WAV written by GrowingWav; AudioError for any other file (nothing is changed)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(44)
+    except OSError as exc:
+        raise AudioError(f"{path}: cannot be read ({exc.strerror})") from None
+    if len(head) < 44 or head[:4] != b"RIFF" or head[8:16] != b"WAVEfmt " or head[36:40] != b"data" \
+            or head[20:22] != b"\x01\x00" or head[34:36] != b"\x10\x00" or head[22:24] == b"\x00\x00":
+        raise AudioError(f"{path}: not a WAV written by a2f's recorder (its header is not the recorder's 16-bit PCM)")
+    return head
+
+
 def repair(path: Path) -> int:
     """Fix the RIFF and data sizes of a 16-bit WAV cut short by a crash; returns its sample frames."""
     import struct
 
+    head = check_repairable(path)
     size = path.stat().st_size
     with open(path, "r+b") as fh:
-        head = fh.read(44)
-        if len(head) < 44 or head[:4] != b"RIFF" or head[36:40] != b"data":
-            raise ValueError(f"{path}: not a WAV written by a2f's recorder")
         channels = struct.unpack("<H", head[22:24])[0]
         data = (size - 44) - (size - 44) % (2 * channels)
         fh.seek(4)

@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import UserError
+from .errors import UserError, one_line
 
 TEMPLATES = Path(__file__).parent / "templates"
 
@@ -242,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except UserError as exc:
-        print(f"a2f: error: {exc}", file=sys.stderr)
+        print(f"a2f: error: {one_line(exc)}", file=sys.stderr)
         return exc.code
     except KeyboardInterrupt:
         print("a2f: interrupted", file=sys.stderr)

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from . import faults
+
 
 @dataclass
 class StageContext:
@@ -39,6 +41,7 @@ class StageContext:
 
     def progress(self, done: float, total: float | None = None, unit: str = "it", force: bool = False) -> None:
         """Report progress inside this item (shown with rate and ETA); cheap to call often."""
+        faults.point(f"progress:{self.stage}")
         now = time.monotonic()
         if self._report is None or (not force and now - self._last < 0.5 and (total is None or done < total)):
             return

@@ -3,6 +3,19 @@
 from __future__ import annotations
 
 
+def show(value: object, limit: int = 40) -> str:
+    """User data quoted for a one-line message: control characters escaped, at most `limit` characters."""
+    text = str(value)
+    cut = text[:limit]
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in cut)
+    return f"'{shown}{'...' if len(text) > limit else ''}'"
+
+
+def one_line(message: str) -> str:
+    """A message folded onto one line (the last guard: messages should be one line already)."""
+    return " ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
 class UserError(Exception):
     """A problem with the user's input; the CLI prints it as one line and exits with `code`."""
 

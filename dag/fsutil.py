@@ -6,26 +6,16 @@ import os
 import shutil
 from pathlib import Path
 
+from . import durable
+
 TMP = ".a2f-tmp"
 OLD = ".a2f-old"
 BAK = ".a2f-bak"
 
 
 def atomic_write_bytes(path: Path, data: bytes, fsync: bool = True) -> None:
-    """Write `data` to `path` via a temp file and rename, so readers see old or new, never half."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        if fsync:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    if fsync:
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+    """Write `data` to `path` so readers see old or new, never half (durable unless `fsync` is False)."""
+    durable.write_bytes(path, data, sync=fsync)
 
 
 def sibling(root: Path, rel: str, suffix: str) -> Path:
@@ -53,18 +43,29 @@ def prepare_tmp_out(root: Path, rel: str) -> Path:
 
 
 def commit_out(root: Path, rel: str) -> bool:
-    """Swap a finished temp out into place; False when the stage did not produce it."""
+    """Swap a finished temp out into place durably (its bytes, then the rename, are on disk before the lock
+    entry that vouches for them is written); False when the stage did not produce it."""
     tmp = sibling(root, rel, TMP)
     if not (tmp.exists() or tmp.is_symlink()):
         return False
+    durable.sync_tree(tmp)
     final = root / rel.rstrip("/")
     old = sibling(root, rel, OLD)
     remove(old)
     if final.exists() or final.is_symlink():
         os.replace(final, old)
     os.replace(tmp, final)
+    durable.sync_dir(final.parent)
     remove(old)
     return True
+
+
+def sync_out(root: Path, rel: str) -> None:
+    """Make an out written in place (by a cmd stage) durable before its lock entry."""
+    final = root / rel.rstrip("/")
+    if final.exists() and not final.is_symlink():
+        durable.sync_tree(final)
+        durable.sync_dir(final.parent)
 
 
 def set_aside(root: Path, rel: str) -> None:

@@ -12,6 +12,7 @@ from pathlib import Path
 import xxhash
 
 from .errors import UserError
+from . import faults
 from .fsutil import atomic_write_bytes
 
 CACHE_VERSION = 1
@@ -83,6 +84,7 @@ class HashCache:
 
     def hash_path(self, rel: str) -> PathHash:
         """Hash of a dep or out: a file's content hash, or a folder's hash over its sorted listing."""
+        faults.point("hash")
         full = self.root / rel.rstrip("/")
         try:
             st = full.stat()

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import fsutil
+from . import faults, fsutil
 from . import graph as G
 from . import params as P
 from . import spec
@@ -343,7 +343,9 @@ class Run:
             if missing:
                 return f"command did not write out {missing[0]}"
             for out in item.outs:
+                fsutil.sync_out(self.root, out)
                 fsutil.discard_aside(self.root, out)
+        faults.point("commit")
         parts = verdict.parts
         entry: dict[str, Any] = {"definition": item.definition_hash()}
         entry["call" if item.call else "cmd"] = item.call or item.cmd
@@ -360,6 +362,7 @@ class Run:
         entry["duration_s"] = round(time.monotonic() - started, 3)
         self.lock.set(item.stage, item.key, entry, self.pipeline.stages[item.stage].foreach is not None)
         self.lock.save(list(self.pipeline.stages))
+        faults.point("locked")
         return ""
 
     def _discard(self, item: Item) -> None:

@@ -313,6 +313,9 @@ def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
         raise _err(stage.name, "foreach.call", f"cannot use {stage.foreach.pattern}: {exc}") from None
     except ValueError as exc:
         raise SpecError(str(exc)) from None
+    except (TypeError, KeyError) as exc:  # params of the wrong shape for the function
+        raise _err(stage.name, "foreach.call", f"{stage.foreach.pattern}: params.yaml is not in the expected shape "
+                                               f"({type(exc).__name__}: {exc})") from None
     if not isinstance(keys, list) or not all(isinstance(k, str) and k for k in keys) or len(set(keys)) != len(keys):
         raise _err(stage.name, "foreach.call", f"{stage.foreach.pattern} must return a list of distinct strings")
     return keys

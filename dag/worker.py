@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import faults
 from .context import StageContext
 
 _queue = None
@@ -62,6 +63,19 @@ def init_worker(queue) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the runner decides what Ctrl-C does
 
 
+def serve(conn, queue) -> None:
+    """Worker process main: run the tasks received on `conn` one at a time, sending back each Outcome."""
+    init_worker(queue)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        conn.send(execute(task))
+
+
 def _report(item_id: str):
     def send(event: dict[str, Any]) -> None:
         if _queue is not None:
@@ -99,6 +113,7 @@ def execute(task: Task) -> Outcome:
 
 
 def _run(task: Task, logger: logging.Logger) -> Outcome:
+    faults.point(f"start:{task.stage}")
     os.chdir(task.root)
     if task.argv is not None:
         logger.info("cmd: %s", " ".join(task.argv))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import shutil
 from dataclasses import dataclass
@@ -11,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dag import durable
+
 from capture.rigs import BUILTIN, Rig, RigError, make, read_names, write_rig
-from capture.session import SPLITS, AudioInfo, Counts, Session
+from capture.session import SPLITS, AudioInfo, Counts, Session, check_label
 
 from . import catalog as K
 from .audio import AudioError
@@ -44,8 +45,7 @@ class TakeSpec:
 def _check_names(spec: TakeSpec) -> None:
     for flag, value in (("--subset", spec.subset), ("--take", spec.take or "x"), ("--actor", spec.actor or "x"),
                         ("--rig", spec.rig or "x")):
-        if not _SAFE.match(value) or ".." in value:
-            raise ValueError(f"{flag} {value!r}: use letters, digits, '_', '-' and '.' (no path separators)")
+        check_label(flag, value)
     if spec.split is not None and spec.split not in SPLITS:
         raise ValueError(f"--split {spec.split!r}: one of {', '.join(SPLITS)}")
     if spec.face_region is not None and spec.face_region not in K.REGIONS:
@@ -153,10 +153,7 @@ def add_take(workspace: Path, spec: TakeSpec) -> Path:
 
 def _write_take(final: Path, spec: TakeSpec, rig: Rig, decl: K.SubsetDecl, table, report: ImportReport, info) -> None:
     times = table.column("time").to_numpy()
-    tmp = final.with_name(f".{final.name}.a2f-add")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with durable.replacing(final, folder=True) as tmp:
         suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
         shutil.copyfile(spec.solver, tmp / f"solver{suffix}")
         if spec.channel_names is not None or suffix in MATRIX_SUFFIXES:
@@ -176,10 +173,6 @@ def _write_take(final: Path, spec: TakeSpec, rig: Rig, decl: K.SubsetDecl, table
             counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",
         )
         session.write(tmp)
-        os.replace(tmp, final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def cmd_add_take(args: argparse.Namespace) -> int:

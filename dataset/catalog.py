@@ -14,12 +14,13 @@ workspace's `catalog.yaml`. Both have the same shape:
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from dag import durable
 
 from capture.rigs import BUILTIN, Rig, RigError, builtin, make, read_names
 
@@ -123,7 +124,5 @@ def register(cat: Catalog, subset: str, decl: SubsetDecl, rig: Rig) -> None:
         doc.setdefault("rigs", {})[rig.name] = body
     if subset not in cat.subsets:
         doc.setdefault("subsets", {})[subset] = {"actor": decl.actor, "rig": decl.rig, "face_region": decl.face_region}
-    path = cat.root / REGISTRY
-    tmp = path.with_name(f".{REGISTRY}.tmp")
-    tmp.write_text("# subsets and rigs registered by `a2f add-take`\n" + yaml.safe_dump(doc, sort_keys=True), encoding="utf-8")
-    os.replace(tmp, path)
+    durable.write_text(cat.root / REGISTRY,
+                       "# subsets and rigs registered by `a2f add-take`\n" + yaml.safe_dump(doc, sort_keys=True))

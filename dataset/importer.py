@@ -12,6 +12,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from capture.rigs import Rig, builtin
+from dag.errors import show
 
 from .matrix import MATRIX_SUFFIXES, read_matrix
 from .names import FACESHIFT_META, LIVELINK_META, ImportError_, map_columns
@@ -98,9 +99,9 @@ def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
 def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportError_:
     """Find the line behind a pyarrow parse error with a slow pass, for an exact one-line message."""
     with open(path, newline="", encoding="utf-8", errors="replace") as fh:
-        reader = csv.reader(fh)
-        next(reader, None)
-        for line, row in enumerate(reader, 2):
+        next(fh, None)
+        for line, raw in enumerate(fh, 2):  # physical lines, as the fast reader sees them (no newlines in values)
+            row = next(csv.reader([raw.rstrip("\r\n")]), [])
             if len(row) != ncols:
                 what = "truncated row" if len(row) < ncols else "too many fields"
                 return ImportError_(f"{path}: line {line}: {what} ({len(row)} of {ncols} fields)")
@@ -113,7 +114,7 @@ def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportEr
                 try:
                     float(text)
                 except ValueError:
-                    return ImportError_(f"{path}: line {line}, column {col}: '{cell[:40]}' is not a number")
+                    return ImportError_(f"{path}: line {line}, column {col}: {show(cell)} is not a number")
     return ImportError_(f"{path}: unreadable CSV ({message.splitlines()[0][:120]})")
 
 
@@ -327,6 +328,9 @@ def run(params: dict, ctx) -> None:
     names = take / NAMES_FILE
     table, report = read_export(take / session.solver, opts, for_take(take, session.rig), fps=session.fps,
                                 names_path=names if names.is_file() else None, face_region=session.face_region)
+    if session.solver_time_shift_s:  # an export attached to a captured take, on its own clock
+        i = table.schema.get_field_index("time")
+        table = table.set_column(i, table.schema.field(i), pa.array(table.column(i).to_numpy() + session.solver_time_shift_s))
     out = ctx.outs[0]
     pq.write_table(table, out / "blendshapes.parquet", compression="zstd")
     (out / "import_report.json").write_text(report_json(report), encoding="utf-8")

@@ -37,8 +37,12 @@ def _npz_parts(path: Path, z) -> tuple[list[str] | None, np.ndarray]:
     for key in z.files:
         try:
             arrays[key] = z[key]
-        except ValueError:
-            raise ImportError_(f"{path}: array '{key}' is pickled or an object array; only plain arrays are read") from None
+        except ValueError as exc:
+            if "pickle" in str(exc).lower():
+                raise ImportError_(f"{path}: array '{key}' is pickled or an object array; only plain arrays are read") from None
+            raise ImportError_(f"{path}: array '{key}' is not readable ({str(exc).splitlines()[0][:80]})") from None
+        except Exception as exc:  # noqa: BLE001 - zipfile and zlib raise many kinds for damaged archives
+            raise ImportError_(f"{path}: array '{key}' is damaged ({type(exc).__name__}: {str(exc)[:80]})") from None
     names = arrays.get("names")
     values = arrays.get("values")
     if names is None:

@@ -1,12 +1,14 @@
-"""Checkpoints: written atomically (temp + rename), read with torch.load(weights_only=True) only."""
+"""Checkpoints: written durably (dag.durable), read with torch.load(weights_only=True) only."""
 
 from __future__ import annotations
 
-import os
+import sys
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from dag import durable
 
 FORMAT = "a2f-checkpoint"
 VERSION = 1
@@ -18,13 +20,26 @@ class CheckpointError(ValueError):
     user_facing = True
 
 
+def canonical(obj: Any) -> Any:
+    """A copy whose pickle depends only on values: equal strings are one object and every tensor has its own
+    storage, so a resumed run (objects read back from a checkpoint) writes the bytes an uninterrupted one does."""
+    if isinstance(obj, dict):
+        return {canonical(k): canonical(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(canonical(v) for v in obj)
+    if isinstance(obj, str):
+        return sys.intern(str(obj))
+    if isinstance(obj, torch.Tensor):
+        return obj.detach().clone().contiguous()
+    return obj
+
+
 def save(path: Path, state: dict[str, Any]) -> None:
-    """Write a checkpoint so that a reader sees the old or the new file, never half of one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save({"format": FORMAT, "version": VERSION, **state}, tmp)
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    """Write a checkpoint so that a reader sees the old or the new file, never half of one; the same state gives
+    the same bytes."""
+    record = canonical({"format": FORMAT, "version": VERSION, **state})
+    with durable.replacing(path) as tmp, open(tmp, "wb") as fh:  # a file object: the archive's inner name is fixed,
+        torch.save(record, fh)  # not the temp file's
 
 
 def load(path: Path) -> dict[str, Any]:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from dag import durable
 
 from .infer import Animator
 
@@ -52,25 +53,23 @@ def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
     module = Exported(animator).eval()
     p = animator.params
     sample = animator.mean + animator.std * torch.randn(8, p.window_frames, p.dim, generator=torch.Generator().manual_seed(0))
-    tmp = out.with_name(f".{out.name}.tmp")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(module, (sample,), str(tmp), input_names=["windows"], output_names=["blendshapes"],
-                          dynamic_axes={"windows": {0: "batch"}, "blendshapes": {0: "batch"}}, opset_version=17,
-                          dynamo=False)
-    _label(tmp, animator)
-    session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
-    worst = 0.0
-    for batch in (1, 8, 33):
-        x = animator.mean + animator.std * torch.randn(batch, p.window_frames, p.dim, generator=torch.Generator().manual_seed(batch))
-        with torch.no_grad():
-            ref = module(x).numpy()
-        got = session.run(None, {"windows": x.numpy().astype(np.float32)})[0]
-        worst = max(worst, float(np.abs(got - ref).max()))
-    if worst > tolerance:
-        tmp.unlink(missing_ok=True)
-        raise ValueError(f"{out}: ONNX output differs from PyTorch by {worst:.2e} (> {tolerance:g}); not written")
-    os.replace(tmp, out)
+    with durable.replacing(out) as tmp:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(module, (sample,), str(tmp), input_names=["windows"], output_names=["blendshapes"],
+                              dynamic_axes={"windows": {0: "batch"}, "blendshapes": {0: "batch"}}, opset_version=17,
+                              dynamo=False)
+        _label(tmp, animator)
+        session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
+        worst = 0.0
+        for batch in (1, 8, 33):
+            x = animator.mean + animator.std * torch.randn(batch, p.window_frames, p.dim, generator=torch.Generator().manual_seed(batch))
+            with torch.no_grad():
+                ref = module(x).numpy()
+            got = session.run(None, {"windows": x.numpy().astype(np.float32)})[0]
+            worst = max(worst, float(np.abs(got - ref).max()))
+        if worst > tolerance:
+            raise ValueError(f"{out}: ONNX output differs from PyTorch by {worst:.2e} (> {tolerance:g}); not written")
     return worst
 
 

@@ -184,8 +184,7 @@ WRITERS = {"faceshift": write_faceshift, "livelink": write_livelink, "csv": writ
 
 def cmd_infer(args) -> int:
     """`a2f infer AUDIO --checkpoint CKPT -o OUT [--format faceshift|livelink|json] [--stream]`."""
-    import os
-
+    from dag import durable
     from dag.errors import UserError
     from dataset.audio import AudioError
 
@@ -209,12 +208,10 @@ def cmd_infer(args) -> int:
         dt = time.perf_counter() - t0
         print(f"{len(values)} frames in {dt:.2f} s ({1000 * dt / max(len(values), 1):.3f} ms per frame)")
     out = Path(args.o)
-    tmp = out.with_name(f".{out.name}.tmp")
     try:
-        WRITERS[args.format](tmp, values, animator.rig)
+        with durable.replacing(out) as tmp:
+            WRITERS[args.format](tmp, values, animator.rig)
     except ValueError as exc:
-        tmp.unlink(missing_ok=True)
         raise UserError(str(exc), code=2) from None
-    os.replace(tmp, out)
     print(f"wrote {out} ({args.format})")
     return 0

@@ -26,13 +26,22 @@ def parse_item(item: str) -> tuple[str, str, int | None]:
 
 def profile(params: dict[str, Any], actor: str | None = None) -> dict[str, Any]:
     """The active training profile's settings, with the actor's overrides (train.actors.ACTOR) on top."""
-    cfg = params["train"]
-    name = cfg["profile"]
+    cfg = params.get("train")
+    if not isinstance(cfg, dict):
+        raise ValueError("params.yaml: train: expected a mapping (profile, profiles, models, actors)")
+    name = cfg.get("profile")
     profiles = cfg.get("profiles") or {}
-    if name not in profiles:
-        raise ValueError(f"params.yaml: train.profile: '{name}' is not one of {', '.join(profiles)}")
+    if not isinstance(profiles, dict):
+        raise ValueError("params.yaml: train.profiles: expected a mapping of profile names to settings")
+    if not isinstance(name, str) or name not in profiles:
+        raise ValueError(f"params.yaml: train.profile: {name!r} is not one of {', '.join(map(str, profiles))}")
+    if not isinstance(profiles[name], dict):
+        raise ValueError(f"params.yaml: train.profiles.{name}: expected a mapping of settings")
     settings = dict(profiles[name])
-    extra = ((cfg.get("actors") or {}).get(actor) or {}) if actor else {}
+    actors_cfg = cfg.get("actors") or {}
+    if not isinstance(actors_cfg, dict):
+        raise ValueError("params.yaml: train.actors: expected a mapping of actor names to settings")
+    extra = (actors_cfg.get(actor) or {}) if actor else {}
     if not isinstance(extra, dict):
         raise ValueError(f"params.yaml: train.actors.{actor}: expected a mapping of settings")
     return {**settings, **extra}
@@ -55,9 +64,10 @@ def actors(root: Path) -> list[str]:
 
 def train_items(params: dict[str, Any], root: Path) -> list[str]:
     """Items of the train stage: `train.models` entries (ACTOR/MODEL, or MODEL for every actor), else every actor x the profile's models."""
-    listed = list(params["train"].get("models") or [])
-    if not listed:
-        listed = list(profile(params).get("models") or [])
+    settings = profile(params)
+    listed = params["train"].get("models") or settings.get("models") or []
+    if not isinstance(listed, list):
+        raise ValueError("params.yaml: train.models: expected a list of ACTOR/MODEL or MODEL entries")
     found = actors(root)
     out: list[str] = []
     for entry in listed:

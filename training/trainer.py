@@ -223,5 +223,6 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
 
     digest = hashlib.sha256(b"".join(v.detach().cpu().numpy().tobytes() for v in net.state_dict().values())).hexdigest()[:16]
     selected = "last epoch" if keep_last else "validation RMSE" if val_takes else "training loss (no validation takes)"
+    log(f"trained {epochs_run} epoch(s) in {time.monotonic() - t_start:.1f} s")  # timings live in logs, not outputs
     return {"best_val": state["best_val"], "best_epoch": state["best_epoch"], "epochs": state["epoch"], "selected_by": selected,
-            "seconds": time.monotonic() - t_start, "rank": rank, "world": world, "weights_sha": digest}
+            "rank": rank, "world": world, "weights_sha": digest}

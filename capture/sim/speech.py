@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,7 @@ class Espeak:
 
     _lock = threading.Lock()
     _lib = None
+    _libc = None
     _rate = 0
 
     def __init__(self) -> None:
@@ -86,6 +88,8 @@ class Espeak:
                                      ctypes.c_uint, ctypes.c_uint, ctypes.POINTER(ctypes.c_uint), ctypes.c_void_p]
         lib.espeak_SetSynthCallback.argtypes = [_CALLBACK]
         Espeak._lib, Espeak._rate = lib, rate
+        lib.espeak_ng_SetRandSeed.argtypes = [ctypes.c_long]
+        Espeak._libc = ctypes.CDLL(None)
 
     def reset(self) -> None:
         """Reload the library so its hidden state (voice flutter phase) starts afresh: same calls, same audio."""
@@ -133,6 +137,11 @@ class Espeak:
             lib.espeak_SetParameter(PARAM_PITCH, int(voice.pitch), 0)
             lib.espeak_SetParameter(PARAM_RANGE, int(voice.pitch_range), 0)
             data = text.encode("utf-8") + b"\0"
+            # eSpeak seeds its noise generator from the wall clock (time(NULL)) and also calls libc's rand():
+            # seed both from what is spoken, so an utterance is the same bytes in any process, order and second
+            seed = zlib.crc32(data + voice.name.encode())
+            lib.espeak_ng_SetRandSeed(seed)
+            Espeak._libc.srand(seed)
             buf = ctypes.create_string_buffer(data)
             lib.espeak_Synth(buf, len(data), 0, 0, 0, CHARS_UTF8, None, None)
             lib.espeak_Synchronize()

@@ -137,3 +137,37 @@ def test_capture_killed_mid_take_is_recoverable_losing_at_most_the_last_frame(re
     assert not (out / "journal").exists()
     again = a2f(tmp_path, "capture", "--recover", str(out))
     assert again.returncode == 2 and "nothing to recover" in again.stderr
+
+
+def test_video_paths_outside_the_take_are_refused(recorded, tmp_path):
+    import json
+    import shutil
+
+    _, fixture, _, _ = recorded
+    bad = tmp_path / "bad"
+    shutil.copytree(fixture, bad)
+    doc = json.loads((bad / "session.json").read_text())
+    doc["video"]["rgb"] = "../../etc/passwd"
+    (bad / "session.json").write_text(json.dumps(doc))
+    proc = a2f(tmp_path, "capture", "--replay", str(bad), "--out", str(tmp_path / "take"))
+    assert proc.returncode == 2 and "field video.rgb: '../../etc/passwd' must name a file inside the take folder" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "take").exists()
+
+
+def test_recover_refuses_a_foreign_wav_without_touching_the_take(recorded, tmp_path):
+    import shutil
+
+    import soundfile as sf
+
+    _, _, replayed, _ = recorded
+    take = tmp_path / "take"
+    shutil.copytree(replayed, take)
+    session = Session.read(take)
+    session.state = "recording"
+    session.write(take)
+    sf.write(take / "audio.wav", np.zeros(4800, np.float32), 48000, subtype="FLOAT")  # not the recorder's PCM
+    before = {p.name: p.read_bytes() for p in take.iterdir() if p.is_file()}
+    proc = a2f(tmp_path, "capture", "--recover", str(take))
+    assert proc.returncode == 2 and "audio.wav: not a WAV written by a2f's recorder" in proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in take.iterdir() if p.is_file()} == before

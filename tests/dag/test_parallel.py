@@ -40,3 +40,31 @@ def test_keep_going_runs_what_does_not_need_the_failure(ws):
     assert "stage report: not run (upstream summary failed)" in proc.stderr
     assert "other" in runs(ws)
     assert (ws / "other.txt").exists() and not (ws / "report.txt").exists()
+
+
+DIES = '''
+import os, signal, time
+
+def die_or_finish(params, ctx):
+    me = ctx.root / f"{ctx.stage}.started"
+    me.write_text("x")
+    other = ctx.root / ("b.started" if ctx.stage == "a" else "a.started")
+    deadline = time.monotonic() + 20
+    while not other.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if ctx.stage == "a":
+        os.kill(os.getpid(), signal.SIGKILL)  # as the OOM killer would
+    time.sleep(0.5)  # still running when its neighbour's worker dies
+    ctx.outs[0].write_text(ctx.stage)
+'''
+
+
+def test_a_dead_worker_fails_only_its_own_item(ws):
+    (ws / "dies.py").write_text(DIES)
+    (ws / "pipelines.yaml").write_text(textwrap.dedent(PAIR).replace("steps:rendezvous", "dies:die_or_finish"))
+    proc = a2f(ws, "run", "-j", "2", "--keep-going", timeout=60)
+    assert proc.returncode == 1
+    assert "worker process died (killed by signal 9" in proc.stderr
+    assert (ws / "b.txt").read_text() == "b" and not (ws / "a.txt").exists()
+    lock = (ws / "pipelines.lock").read_text()
+    assert "b.txt" in lock and "a.txt" not in lock

@@ -1,4 +1,5 @@
-"""The dataset stages in a real workspace: simulated takes and the real Live Link capture, to readable shards."""
+"""The dataset stages in a real workspace: simulated takes and an external take of a rig of its own, to readable shards
+(no real data needed; the real Live Link capture has its own module)."""
 
 from __future__ import annotations
 
@@ -15,17 +16,23 @@ from torch.utils.data import DataLoader
 from dataset.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
 from dataset.shard import MANIFEST
 from tests.conftest import a2f
+from tests.rig_takes import write_take
 
 TAKES = "capture.takes=[F1/sim-000, F1/sim-001, F1/sim-002, M1/sim-000, M1/sim-001, M1/sim-002]"
 
 
+def add_external(root, take: str, seed: int) -> None:
+    """Register a synthetic take of the 6-channel toy rig as subset X1 (a DCC export: names, matrix, audio)."""
+    values, names, audio = write_take(root.parent / f"export-{take}", seed)
+    a2f(root, "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio),
+        "--subset", "X1", "--rig", "toy6", "--fps", "30", "--mouth", "jaw_drop", "--take", take, check=True)
+
+
 @pytest.fixture(scope="module")
-def ws(tmp_path_factory, shared):
+def ws(tmp_path_factory):
     root = tmp_path_factory.mktemp("dataset") / "ws"
     a2f(root.parent, "init", str(root), check=True)
-    ll = shared / "data" / "livelink-neurosync"
-    a2f(root, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
-        "--take", "neurosync", check=True)
+    add_external(root, "ext", 1)
     a2f(root, "run", "shard", "-j", "2", "--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none",
         check=True, timeout=600)
     return root
@@ -38,7 +45,7 @@ def test_every_take_becomes_rows_of_the_hive_dataset(ws):
     manifest = json.loads((ws / "shards" / MANIFEST).read_text())
     assert manifest["feature_dim"] == 39 and manifest["features"]["n_mfcc"] == 13
     takes = sorted(t for sub in manifest["splits"].values() for lst in sub.values() for t in lst)
-    assert takes == ["F1/sim-000", "F1/sim-001", "F1/sim-002", "M1/sim-000", "M1/sim-001", "M1/sim-002", "M2/neurosync"]
+    assert takes == ["F1/sim-000", "F1/sim-001", "F1/sim-002", "M1/sim-000", "M1/sim-001", "M1/sim-002", "X1/ext"]
     assert {"train", "validation", "test"} == set(manifest["splits"]["F1"])  # 3 takes: every split gets one
     for rel, info in manifest["files"].items():
         path = ws / "shards" / rel
@@ -53,24 +60,14 @@ def test_shards_read_with_pandas_and_pyarrow(ws):
     total = sum(sum(v.values()) for v in manifest["rows"].values())
     assert len(frame) == table.num_rows == total
     assert len(frame["mfcc"].iloc[0]) == 39 and len(frame["blendshapes"].iloc[0]) == 51
-    assert set(frame["subset"].astype(str)) == {"F1", "M1", "M2"}
+    assert set(frame["subset"].astype(str)) == {"F1", "M1", "X1"}
 
 
-def test_real_livelink_capture_goes_through_every_stage(ws):
-    report = json.loads((ws / "aligned" / "M2" / "neurosync" / "align_report.json").read_text())
-    assert report["frames"] == pytest.approx(20.3 * 30, abs=3)  # 60 FPS resampled to 30
-    assert report["clock_source"] == "session.json"
-    rows = pd.read_parquet(ws / "shards", filters=[("take", "==", "M2/neurosync")])
-    assert len(rows) == report["frames"] and rows["valid"].all()
-
-
-def test_new_take_is_processed_alone(ws, shared):
-    ll = shared / "data" / "livelink-neurosync"
-    a2f(ws, "add-take", "--solver", str(ll / "testset.csv"), "--audio", str(ll / "audio.wav"), "--subset", "M2",
-        "--take", "again", check=True)
+def test_new_take_is_processed_alone(ws):
+    add_external(ws, "again", 2)
     status = a2f(ws, "status", "shard", *SETS, check=True).stdout
     stale = [line.split(":")[0] for line in status.splitlines() if ": " in line and "(maybe)" not in line]
-    assert sorted(stale) == ["align@M2/again", "features@M2/again", "import@M2/again"]
+    assert sorted(stale) == ["align@X1/again", "features@X1/again", "import@X1/again"]
 
 
 def test_window_is_the_takes_own_frames_centred(ws):
@@ -111,9 +108,9 @@ def test_contiguous_runs_with_worker_processes(ws):
 def test_rejected_export_creates_no_take(ws, tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("timestamp,frame,tracking,JawOpen\n0.0,0,1,10\n0.0,1,1,11\n")
-    wav = ws / "raw" / "M2" / "neurosync" / "audio.wav"
+    wav = ws / "raw" / "X1" / "ext" / "audio.wav"
     proc = a2f(ws, "add-take", "--solver", str(bad), "--audio", str(wav), "--subset", "M2", "--take", "bad")
     assert proc.returncode == 2 and "line 3, column timestamp: duplicate time" in proc.stderr
-    assert not (ws / "raw" / "M2" / "bad").exists() and not list((ws / "raw" / "M2").glob(".*"))
+    assert not (ws / "raw" / "M2").exists() or not list((ws / "raw" / "M2").iterdir())
     escape = a2f(ws, "add-take", "--solver", str(bad), "--audio", str(wav), "--subset", "../x")
     assert escape.returncode == 2 and "no path separators" in escape.stderr

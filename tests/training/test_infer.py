@@ -12,6 +12,7 @@ from tests.conftest import a2f
 from training.infer import Animator, Streamer, infer_offline, load_audio_44k
 
 LL = "data/livelink-neurosync/audio.wav"
+SECONDS = 6.0
 ARGS = ["--model", "bilstm_attn", "--hidden", "8", "--subsets", "F1,F2", "--epochs", "1", "--threads", "1",
         "--max-runs", "4"]
 
@@ -26,26 +27,41 @@ def checkpoint(tmp_path_factory):
     return root / "m" / "best.pt"
 
 
-def test_infer_writes_importable_faceshift_and_livelink_csv(checkpoint, shared, tmp_path):
+@pytest.fixture(scope="module")
+def speech(tmp_path_factory):
+    """Six seconds of eSpeak speech at 22.05 kHz: real speech without ../shared."""
+    import soundfile as sf
+
+    from capture.sim.speech import Espeak, Voice
+
+    utt = Espeak().synth("The quick brown fox jumps over the lazy dog, then rests by the river bank.", Voice())
+    audio = np.zeros(int(SECONDS * utt.rate), np.int16)
+    audio[: min(len(audio), len(utt.audio))] = utt.audio[: len(audio)]
+    path = tmp_path_factory.mktemp("speech") / "speech.wav"
+    sf.write(path, audio, utt.rate, subtype="PCM_16")
+    return path
+
+
+def test_infer_writes_importable_faceshift_and_livelink_csv(checkpoint, speech, tmp_path):
     for fmt, fps in (("faceshift", 30), ("livelink", 60)):
         out = tmp_path / f"anim-{fmt}.csv"
-        proc = a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(checkpoint), "-o", str(out), "--format", fmt)
+        proc = a2f(tmp_path, "infer", str(speech), "--checkpoint", str(checkpoint), "-o", str(out), "--format", fmt)
         assert proc.returncode == 0, proc.stderr
         table, report = read_export(out)  # our own importer reads what we export
         assert report.format == fmt and abs(report.fps_estimate - fps) < 0.5
-        assert table.num_rows == pytest.approx(20.38 * fps, abs=3)
+        assert table.num_rows == pytest.approx(SECONDS * fps, abs=3)
 
 
-def test_infer_json(checkpoint, shared, tmp_path):
+def test_infer_json(checkpoint, speech, tmp_path):
     out = tmp_path / "anim.json"
-    a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(checkpoint), "-o", str(out), "--format", "json", check=True)
+    a2f(tmp_path, "infer", str(speech), "--checkpoint", str(checkpoint), "-o", str(out), "--format", "json", check=True)
     doc = json.loads(out.read_text())
     assert doc["fps"] == 30 and len(doc["channels"]) == 51 and len(doc["frames"][0]) == 51
 
 
-def test_streaming_equals_offline(checkpoint, shared):
+def test_streaming_equals_offline(checkpoint, speech):
     animator = Animator.load(checkpoint)
-    audio = load_audio_44k(shared / LL)
+    audio = load_audio_44k(speech)
     offline = infer_offline(animator, audio)
     s = Streamer(animator)
     chunk = 2205  # 50 ms
@@ -64,10 +80,10 @@ def test_onnx_export_matches_pytorch(checkpoint, tmp_path):
     assert out.stat().st_size > 1000 and "matches PyTorch within" in proc.stdout
 
 
-def test_bad_checkpoint_is_one_line(tmp_path, shared):
+def test_bad_checkpoint_is_one_line(tmp_path, speech):
     bad = tmp_path / "x.pt"
     bad.write_bytes(b"not a checkpoint")
-    proc = a2f(tmp_path, "infer", str(shared / LL), "--checkpoint", str(bad), "-o", str(tmp_path / "o.csv"))
+    proc = a2f(tmp_path, "infer", str(speech), "--checkpoint", str(bad), "-o", str(tmp_path / "o.csv"))
     assert proc.returncode == 2 and "not a readable a2f checkpoint" in proc.stderr and "Traceback" not in proc.stderr
 
 
