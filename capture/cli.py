@@ -61,6 +61,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _labels(args: argparse.Namespace) -> dict[str, str]:
+    """session.json fields the capture flags set: subset, actor_id, take_id, face_region (checked as folder names)."""
+    from dag.errors import UserError
+
+    from .session import check_label
+
+    labels = {}
+    for flag, key in (("--subset", "subset"), ("--actor", "actor_id"), ("--take", "take_id")):
+        value = getattr(args, key.split("_")[0], None)
+        if value is not None:
+            try:
+                labels[key] = check_label(flag, value)
+            except ValueError as exc:
+                raise UserError(str(exc), code=2) from None
+    if args.face_region:
+        labels["face_region"] = args.face_region
+    return labels
+
+
 def cmd_capture(args: argparse.Namespace) -> int:
     """`a2f capture`: replay a recorded fixture, record from a camera, or recover a killed take."""
     from dag.errors import UserError
@@ -77,9 +96,11 @@ def cmd_capture(args: argparse.Namespace) -> int:
             raise UserError(str(exc), code=2) from None
         print(f"recovered {args.recover}: {session.counts.frames} frames, ends at {session.capture_end:.3f} s")
         return 0
-    if not args.out:
-        raise UserError("--out DIR is required with --replay and --device", code=2)
-    out = Path(args.out)
+    labels = _labels(args)
+    if not args.out and not (args.subset and args.take):
+        raise UserError("--out DIR (or --subset and --take, for raw/SUBSET/TAKE in the workspace) is required "
+                        "with --replay and --device", code=2)
+    out = Path(args.out) if args.out else Path(args.C) / "raw" / args.subset / args.take
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise UserError(f"--out {out}: exists and is not an empty folder", code=2)
     if args.replay:
@@ -94,7 +115,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
             raise UserError(str(exc), code=2) from None
         out.mkdir(parents=True, exist_ok=True)
         try:
-            session = replay_take(fixture, out, crash_safe=True, speed=1.0 if args.realtime else None)
+            session = replay_take(fixture, out, crash_safe=True, speed=1.0 if args.realtime else None, labels=labels)
         except SessionError as exc:
             if not any(p.name != "journal" for p in out.iterdir()):
                 shutil.rmtree(out)
@@ -109,9 +130,13 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     from .live import capture_live
 
+    if not args.subset:
+        raise UserError("--subset is required for a live capture (the data set the take belongs to)", code=2)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        session = capture_live(out, device, seconds=args.seconds)
+        session = capture_live(out, device, seconds=args.seconds, subset=labels["subset"],
+                               actor=labels.get("actor_id", labels["subset"]), take=labels.get("take_id", out.name),
+                               face_region=labels.get("face_region", "full"))
     except RuntimeError as exc:
         if not any(out.iterdir()):
             out.rmdir()

@@ -44,9 +44,10 @@ def _audio_stream(folder: Path, clock):
     return stream, out, stamps, state
 
 
-def capture_live(folder: Path, device_info, seconds: float, fps: float = 30.0, subset: str = "F1",
-                 actor: str = "actor", script: str = "", face_region: str = "full") -> Session:
-    """Record `seconds` of RGB, aligned depth and host audio into `folder`, crash-safe like replay."""
+def capture_live(folder: Path, device_info, seconds: float, subset: str, actor: str, take: str | None = None,
+                 fps: float = 30.0, script: str = "", face_region: str = "full") -> Session:
+    """Record `seconds` of RGB, aligned depth and host audio into `folder`, crash-safe like replay; the take has no
+    solver export yet (attach one with `a2f attach-solver`)."""
     import depthai as dai
 
     try:  # fail before anything is written when host audio cannot work
@@ -57,7 +58,7 @@ def capture_live(folder: Path, device_info, seconds: float, fps: float = 30.0, s
     def clock() -> float:
         return dai.Clock.now().total_seconds()
 
-    session = Session(take_id=folder.name, subset=subset, actor_id=actor, script=script,
+    session = Session(take_id=take or folder.name, subset=subset, actor_id=actor, script=script,
                       face_region=face_region, fps=fps,
                       camera={"model": device_info.name, "serial": device_info.getDeviceId()},
                       audio=AudioInfo("audio.wav", AUDIO_RATE, 1, 0.0, 0), source="capture", state="recording",

@@ -13,7 +13,7 @@ COPIED = ("audio.wav", "audio_clock.csv", "solver.csv", "truth.json")
 
 
 def replay_take(fixture: Path, out: Path, crash_safe: bool = False, speed: float | None = None,
-                fixture_ref: str | None = None) -> Session:
+                fixture_ref: str | None = None, labels: dict[str, str] | None = None) -> Session:
     """Replay `fixture` (a session folder, RGB-D or audio-only) into the empty folder `out`.
 
     With `crash_safe`, session.json is written first in state 'recording' and every frame is journalled,
@@ -21,6 +21,8 @@ def replay_take(fixture: Path, out: Path, crash_safe: bool = False, speed: float
     session.json names the fixture (a workspace-relative path; the folder's name by default).
     """
     session = Session.read(fixture)
+    for key, value in (labels or {}).items():  # subset, actor_id, take_id, face_region given at capture time
+        setattr(session, key, value)
     for name in ("audio.wav", session.solver):
         if not (fixture / name).is_file():
             raise SessionError(f"{fixture / name}: missing from the fixture")

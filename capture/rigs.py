@@ -16,6 +16,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from dag.errors import InputError
+
 DATA = Path(__file__).parent / "data"
 BUILTIN = ("faceshift51", "arkit52")
 REGIONS = ("upper", "lower")
@@ -23,10 +25,8 @@ _UPPER = re.compile(r"eye|brow|lid|blink|squint|gaze|look", re.I)
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
-class RigError(ValueError):
+class RigError(InputError):
     """A rig that cannot be used, or channels that disagree with one; the message names file or field."""
-
-    user_facing = True
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dag.errors import InputError
+
 SCHEMA_VERSION = 3  # 2: rig and split fields (version 1 read as faceshift51, unpinned); 3: solver_time_shift_s (older: 0)
 SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the subsets the synthetic performer can play
 SPLITS = ("train", "validation", "test")
@@ -51,10 +53,8 @@ def check_label(flag: str, value: str) -> str:
     return value
 
 
-class SessionError(ValueError):
+class SessionError(InputError):
     """A session folder or session.json that cannot be used; the message names file and field."""
-
-    user_facing = True
 
 
 @dataclass

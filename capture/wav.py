@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dag.errors import InputError
+
 
 def write(path: Path, audio: np.ndarray, rate: int) -> None:
     """Write int16 samples, shape (n,) or (n, channels)."""
@@ -19,10 +21,8 @@ def write(path: Path, audio: np.ndarray, rate: int) -> None:
         w.writeframes(data.astype("<i2").tobytes())
 
 
-class AudioError(ValueError):
+class AudioError(InputError):
     """An unreadable audio file; the message names it."""
-
-    user_facing = True
 
 
 def read(path: Path) -> tuple[np.ndarray, int]:

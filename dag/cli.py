@@ -119,9 +119,16 @@ def _plugin(module: str, func: str):
     return handler
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line (the usage itself is one `-h` away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} -h)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.")
+    parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.")
     parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -180,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="the session folder to write")
     p.add_argument("--seconds", type=float, default=60.0, help="live capture length")
     p.add_argument("--realtime", action="store_true", help="replay at the recorded pace, as a live capture runs")
+    p.add_argument("--subset", help="data set of the take (default: the fixture's; for --device, required with no --out)")
+    p.add_argument("--actor", help="whose face (default: the fixture's, or the subset's name)")
+    p.add_argument("--take", help="take name (default: the --out folder's name)")
+    p.add_argument("--face-region", choices=["full", "lower", "upper"], help="which channels the solver will record")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
     p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift, names + matrix...) with its audio as a take")
@@ -197,6 +208,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
     p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
+
+    p = sub.add_parser("attach-solver", help="attach a face solver's export to a captured take (live or replayed)")
+    p.add_argument("take", metavar="TAKE_DIR", help="the take folder (e.g. raw/M2/t1)")
+    p.add_argument("file", metavar="FILE", help="the export: Faceshift-style or Live Link CSV, .npy or .npz")
+    p.add_argument("--clock", choices=["video", "capture"], default="video",
+                   help="video: the export's first frame is the take's first video frame (a solver run on the recording); "
+                        "capture: its times are capture-clock seconds already")
+    p.add_argument("--offset", type=float, default=0.0, metavar="S", help="seconds added to the export's times after --clock")
+    p.add_argument("--fps", type=float, help="frame rate of an export without timestamps (default: the take's)")
+    p.add_argument("--rig", help="the export's rig (default: the take's)")
+    p.add_argument("--channel-names", metavar="FILE", help="channel names of a matrix export (a rig of its own)")
+    p.add_argument("--replace", action="store_true", help="swap an export the take already has")
+    p.set_defaults(func=_plugin("dataset.attach", "cmd_attach_solver"))
 
     p = sub.add_parser("train", help="train one network on the workspace's shards (resumable)")
     p.add_argument("--model", choices=["bilstm_attn", "lstm"], default="bilstm_attn")

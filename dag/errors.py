@@ -3,12 +3,24 @@
 from __future__ import annotations
 
 
+def printable(text: object) -> str:
+    """`text` with newlines and other unprintable characters escaped (`\\n`, `\\x00`), so it stays one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 def show(value: object, limit: int = 40) -> str:
     """User data quoted for a one-line message: control characters escaped, at most `limit` characters."""
     text = str(value)
-    cut = text[:limit]
-    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in cut)
-    return f"'{shown}{'...' if len(text) > limit else ''}'"
+    return f"'{printable(text[:limit])}{'...' if len(text) > limit else ''}'"
+
+
+class InputError(ValueError):
+    """Bad input found by a reader; its message (file, line or field) is kept on one line whatever it quotes."""
+
+    user_facing = True
+
+    def __init__(self, message: object = "") -> None:
+        super().__init__(printable(message))
 
 
 def one_line(message: str) -> str:
@@ -22,7 +34,7 @@ class UserError(Exception):
     code = 1
 
     def __init__(self, message: str, code: int | None = None) -> None:
-        super().__init__(message)
+        super().__init__(printable(message))
         if code is not None:
             self.code = code
 

@@ -73,7 +73,11 @@ def serve(conn, queue) -> None:
             return
         if task is None:
             return
-        conn.send(execute(task))
+        try:
+            outcome = execute(task)
+        except Exception as exc:  # noqa: BLE001 - e.g. the log itself could not be written (disk full)
+            outcome = Outcome(task.item_id, False, f"{' '.join(str(exc).split()) or type(exc).__name__}")
+        conn.send(outcome)
 
 
 def _report(item_id: str):

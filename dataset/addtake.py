@@ -43,9 +43,9 @@ class TakeSpec:
 
 
 def _check_names(spec: TakeSpec) -> None:
-    for flag, value in (("--subset", spec.subset), ("--take", spec.take or "x"), ("--actor", spec.actor or "x"),
-                        ("--rig", spec.rig or "x")):
-        check_label(flag, value)
+    for flag, value in (("--subset", spec.subset), ("--take", spec.take), ("--actor", spec.actor), ("--rig", spec.rig)):
+        if value is not None:  # given, even empty: it must be a usable name
+            check_label(flag, value)
     if spec.split is not None and spec.split not in SPLITS:
         raise ValueError(f"--split {spec.split!r}: one of {', '.join(SPLITS)}")
     if spec.face_region is not None and spec.face_region not in K.REGIONS:

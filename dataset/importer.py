@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import codecs
 import csv
 import re
 from dataclasses import asdict, dataclass, field
@@ -60,12 +61,10 @@ def sniff(path: Path, opts: ImportOptions, matrix_ok: bool = False) -> tuple[str
         head = fh.read(_SNIFF)
     if b"\0" in head:
         raise ImportError_(f"{path}: binary data (NUL bytes), not a CSV export")
-    try:
-        text = head.decode("utf-8-sig")
+    try:  # not final: a character cut by the end of the sniffed block is left for later, not an error
+        text = codecs.getincrementaldecoder("utf-8-sig")().decode(head, final=len(head) < _SNIFF)
     except UnicodeDecodeError as exc:
-        if exc.start < len(head) - 4:
-            raise ImportError_(f"{path}: not UTF-8 text (byte {exc.start}), not a CSV export") from None
-        text = head[: exc.start].decode("utf-8-sig")
+        raise ImportError_(f"{path}: not UTF-8 text (byte {exc.start}), not a CSV export") from None
     first = text.splitlines()[0] if text.splitlines() else ""
     if "\n" not in text and len(head) == _SNIFF:
         raise ImportError_(f"{path}: line 1 is longer than {_SNIFF} bytes: not a CSV export")

@@ -17,16 +17,15 @@ import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 from capture.records import read_json
+from dag.errors import InputError
 
 from .features import pad_for_windows
 from .schema import SHARD_VERSION, matrix
 from .shard import MANIFEST, sha256_file
 
 
-class RigMismatch(ValueError):
+class RigMismatch(InputError):
     """Takes of different rigs asked for in one dataset or batch."""
-
-    user_facing = True
 
 
 @dataclass

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from capture import channels as C
 from capture.rigs import Rig
+from dag.errors import InputError
 
 FACESHIFT_META = {"timestamp", "frame", "tracking", *C.HEAD_POSE}
 LIVELINK_META = {"timecode", "blendshapecount", "headyaw", "headpitch", "headroll", "lefteyeyaw", "lefteyepitch",
@@ -14,10 +15,8 @@ LIVELINK_META = {"timecode", "blendshapecount", "headyaw", "headpitch", "headrol
 TONGUE = "tongueout"  # kept aside when the rig has no such channel (Faceshift's 51)
 
 
-class ImportError_(ValueError):
+class ImportError_(InputError):
     """A rejected export; the message names file, line and column."""
-
-    user_facing = True
 
 
 @dataclass(frozen=True)

@@ -111,33 +111,33 @@ def csv_export(draw, header: list[str]) -> bytes:
 def matrix_export(draw) -> tuple[str, bytes, bytes | None]:
     """A .npy/.npz values file and maybe a names file, of good, odd or hostile content."""
     frames = draw(st.integers(0, 20))
-    width = draw(st.integers(0, 6))
-    kind = draw(st.sampled_from(["float64", "float32", "int16", "bool", "complex64", "U3", "object", "f2"]))
+    width = draw(st.sampled_from([4, 4, 4, 0, 1, 3, 5, 6]))  # the toy rig has 4 channels
+    kind = draw(st.sampled_from(["float64", "float64", "float32", "int16", "bool", "complex64", "U3", "object", "f2"]))
     values = draw(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=frames * width,
                            max_size=frames * width))
     arr = np.array(values, dtype=np.float64).reshape(frames, width) if width else np.zeros((frames, 0))
-    if draw(st.booleans()):
+    if draw(st.integers(0, 3)):
         arr = np.clip(np.nan_to_num(arr), 0, 1)
     if kind == "object":
         arr = arr.astype(object)
     elif kind != "float64":
         with np.errstate(all="ignore"):
             arr = arr.astype(kind)
-    if draw(st.integers(0, 5)) == 0:
+    if draw(st.integers(0, 8)) == 0:
         arr = arr.reshape(-1) if draw(st.booleans()) else arr[None]
     buf = io.BytesIO()
     names_n = width if draw(st.integers(0, 4)) else draw(st.integers(0, 8))
     names = np.array([f"ch{i}" for i in range(names_n)] if draw(st.integers(0, 5)) else
                      draw(st.lists(st.text(max_size=4), min_size=names_n, max_size=names_n)) or ["a"])
     if draw(st.booleans()):
-        np.save(buf, arr, allow_pickle=True)
+        np.save(buf, arr, allow_pickle=kind == "object")
         suffix = ".npy"
     else:
         parts = {"values": arr} if draw(st.booleans()) else {"weights": arr, "names": names}
         np.savez(buf, **parts)
         suffix = ".npz"
     data = buf.getvalue()
-    if draw(st.integers(0, 5)) == 0:
+    if draw(st.integers(0, 8)) == 0:
         data = data[: draw(st.integers(0, len(data)))]
     if draw(st.integers(0, 8)) == 0 and data:
         i = draw(st.integers(0, len(data) - 1))
@@ -323,7 +323,8 @@ def read_csv_export(path: Path) -> object:
 
 
 def read_matrix_pair(tmp: Path, suffix: str, data: bytes, names: bytes | None) -> None:
-    """The matrix family reader: values file plus an optional names file, at 30 FPS for the 51-channel rig."""
+    """The matrix family reader: values file plus an optional names file, at 30 FPS, for a 4-channel rig."""
+    from capture.rigs import make
     from dataset.importer import read_export
 
     folder = Path(tempfile.mkdtemp(dir=tmp))
@@ -333,7 +334,8 @@ def read_matrix_pair(tmp: Path, suffix: str, data: bytes, names: bytes | None) -
         if names is not None:
             names_path = folder / "names.npy"
             names_path.write_bytes(names)
-        read_export(folder / f"values{suffix}", fps=30.0, names_path=names_path)
+        rig = make("toy4", [f"ch{i}" for i in range(4)])
+        read_export(folder / f"values{suffix}", rig=rig, fps=30.0, names_path=names_path)
     finally:
         import shutil
 

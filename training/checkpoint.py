@@ -9,15 +9,14 @@ from typing import Any
 import torch
 
 from dag import durable
+from dag.errors import InputError
 
 FORMAT = "a2f-checkpoint"
 VERSION = 1
 
 
-class CheckpointError(ValueError):
+class CheckpointError(InputError):
     """An unreadable or foreign checkpoint; the message names the file."""
-
-    user_facing = True
 
 
 def canonical(obj: Any) -> Any:
