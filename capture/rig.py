@@ -18,6 +18,8 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from .recording import settle_recordings
+
 RGB_VIDEO, RGB_META, DEPTH_FILE = "rgb.avi", "rgb.mcap", "depth.mcap"
 
 
@@ -202,6 +204,7 @@ def record_frames(folder: Path, frames: Iterator[tuple[int, float, np.ndarray | 
         pipeline.start()
         _drain(pipeline, checker, n_frames, cam.done.is_set, ("rgb", "depth"))
         pipeline.stop()
+    settle_recordings(folder, fps, (RGB_META, DEPTH_FILE))  # known frames: the same bytes every time
     return checker.stats
 
 
@@ -251,6 +254,7 @@ def replay(fixture: Path, folder: Path, fps: float, expected: int | None = None,
         for stream, pipeline, _, checker in running:
             pipeline.stop()
             stats[stream] = checker.stats[stream]
+    settle_recordings(folder, fps, (RGB_META, DEPTH_FILE))  # a replay's frames are known: the same bytes every time
     return stats
 
 

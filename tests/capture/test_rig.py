@@ -171,3 +171,17 @@ def test_recover_refuses_a_foreign_wav_without_touching_the_take(recorded, tmp_p
     assert proc.returncode == 2 and "audio.wav: not a WAV written by a2f's recorder" in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert {p.name: p.read_bytes() for p in take.iterdir() if p.is_file()} == before
+
+
+def test_recordings_of_the_same_frames_are_the_same_bytes(recorded, tmp_path):
+    take, fixture, out, _ = recorded
+    again = tmp_path / "fixture"
+    again.mkdir()
+    write_take(take, again, video=True)  # the same take recorded a second time
+    replayed = tmp_path / "replayed"
+    replayed.mkdir()
+    replay_take(fixture, replayed)
+    for first, second in ((fixture, again), (out, replayed)):
+        names = sorted(p.name for p in first.iterdir())
+        assert names == sorted(p.name for p in second.iterdir()) and "depth.mcap" in names
+        assert [n for n in names if (first / n).read_bytes() != (second / n).read_bytes()] == []
