@@ -25,8 +25,9 @@ def _run_opts(args: argparse.Namespace):
     return Options(targets=list(getattr(args, "targets", []) or []), force=getattr(args, "force", False),
                    single=getattr(args, "single", False), downstream=getattr(args, "downstream", False),
                    dry_run=getattr(args, "dry_run", False), keep_going=getattr(args, "keep_going", False),
-                   jobs=getattr(args, "jobs", 1) or 1, overrides=list(getattr(args, "set", []) or []),
-                   prune=getattr(args, "prune", False))
+                   jobs=getattr(args, "jobs", 0) or 0, overrides=list(getattr(args, "set", []) or []),
+                   prune=getattr(args, "prune", False), executor=getattr(args, "executor", None),
+                   address=getattr(args, "address", None))
 
 
 def cmd_init(args: argparse.Namespace) -> int:
@@ -151,7 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-f", "--force", action="store_true", help="rerun even if up to date")
     p.add_argument("-n", "--dry-run", action="store_true", help="say what would run")
     p.add_argument("-k", "--keep-going", action="store_true", help="after a failure, go on with what does not need it")
-    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="run up to N items at once")
+    p.add_argument("-j", "--jobs", type=int, default=0, metavar="N",
+                   help="CPUs to keep busy (items at once, by their stages' resources); default 1 locally, the cluster's CPUs on Ray")
+    p.add_argument("--executor", choices=["local", "ray"], help="where items run (default: A2F_EXECUTOR, params.yaml executor.kind, local)")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address, e.g. 10.0.0.5:6379 or auto (default: A2F_RAY_ADDRESS, "
+                                                      "params.yaml executor.address; none starts Ray on this machine)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("status", help="what is stale and why")

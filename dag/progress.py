@@ -28,6 +28,7 @@ class StageStats:
     failed: int = 0
     up_to_date: int = 0
     removed: int = 0
+    retried: int = 0  # tasks resubmitted after their worker or node was lost (Ray)
     start: float | None = None
     end: float | None = None
     busy: float = 0.0
@@ -151,14 +152,15 @@ class Console:
 
     def table(self, order: list[str], wall: float) -> str:
         """The timing table printed at the end of a run."""
-        rows = [("stage", "items", "ran", "up-to-date", "failed", "removed", "time")]
+        retries = any(st.retried for st in self.stats.values())
+        rows = [("stage", "items", "ran", "up-to-date", "failed", "removed", *(("retried",) if retries else ()), "time")]
         for name in order:
             st = self.stats.get(name)
             if st is None:
                 continue
             took = (st.end or time.monotonic()) - (st.start or time.monotonic())
             rows.append((name, str(st.total), str(st.ran), str(st.up_to_date), str(st.failed), str(st.removed),
-                         fmt_seconds(took) if st.ran or st.failed else "-"))
+                         *((str(st.retried),) if retries else ()), fmt_seconds(took) if st.ran or st.failed else "-"))
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
         lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
         lines.append(f"total {fmt_seconds(wall)}")

@@ -34,9 +34,11 @@ class Options:
     downstream: bool = False
     dry_run: bool = False
     keep_going: bool = False
-    jobs: int = 1
+    jobs: int = 0  # CPUs to keep busy; 0: the executor's default (1 locally, the cluster's CPUs on Ray)
     overrides: list[str] = field(default_factory=list)
     prune: bool = False  # delete the outputs of items no longer in the pipeline even under --set
+    executor: str | None = None  # local | ray (default: A2F_EXECUTOR, params.yaml `executor.kind`, else local)
+    address: str | None = None  # a Ray cluster's address (default: A2F_RAY_ADDRESS, params `executor.address`)
 
 
 @dataclass
@@ -218,10 +220,19 @@ class Run:
 
     def _executor(self):
         if self.executor is None:
-            from .executor import LocalExecutor
+            from .executor import make_executor
 
-            self.executor = LocalExecutor(max(1, self.opts.jobs), self._progress)
+            self.executor = make_executor(self.opts, self.pipeline.params, self._progress, self.console.info)
         return self.executor
+
+    def _fits(self, verdict: Verdict) -> bool:
+        """Whether the item's CPUs fit beside those in flight (an item asking for more than the budget runs alone)."""
+        if not self.inflight:
+            return True
+        budget = self._executor().capacity()
+        need = min(verdict.item.resources.cpus, budget)
+        busy = sum(min(v.item.resources.cpus, budget) for v, _ in self.inflight.values())
+        return busy + need <= budget + 1e-9
 
     def _progress(self, item_id: str, event: dict[str, Any]) -> None:
         self.console.item_progress(item_id.split("@")[0], item_id, event)
@@ -312,12 +323,16 @@ class Run:
         task = Task(item.id, item.stage, item.key, str(self.root), str(self.root / "logs" / item.log_name),
                     call=item.call, argv=argv, params=P.select(self.pipeline.params, list(item.params)),
                     deps=[str(self.root / d.rstrip("/")) for d in item.deps], outs=outs,
-                    declared_outs=list(item.outs), jobs=max(1, self.opts.jobs))
+                    declared_outs=list(item.outs), jobs=max(1, self.opts.jobs),
+                    resources=item.resources.as_dict())
         self.console.item_begin(item.stage, item.id, "; ".join(verdict.reasons))
         self.inflight[self._executor().submit(task)] = (verdict, time.monotonic())
 
     def _item_done(self, verdict: Verdict, ok: bool, error: str, started: float | None = None) -> None:
         item = verdict.item
+        retried = getattr(self.executor, "retried", {}).get(item.id, 0)
+        if retried and item.stage in self.console.stats:
+            self.console.stats[item.stage].retried += retried
         if ok:
             error = self._commit(verdict, started or time.monotonic())
             ok = not error
@@ -388,7 +403,7 @@ class Run:
                     self.start_stage(name)
             if self.stopping:
                 self.queue.clear()
-            while self.queue and len(self.inflight) < max(1, self.opts.jobs):
+            while self.queue and self._fits(self.queue[0]):
                 self.submit(self.queue.pop(0))
             if not self.inflight and not self.queue:
                 if self.stopping or all(s != "waiting" for s in self.state.values()):

@@ -13,11 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from . import params as P
+from . import resources as R
+from .resources import Resources
 from .errors import SpecError
 
 PIPELINE_FILE = "pipelines.yaml"
 PARAMS_FILE = "params.yaml"
-STAGE_KEYS = {"call", "cmd", "deps", "outs", "params", "foreach", "desc"}
+STAGE_KEYS = {"call", "cmd", "deps", "outs", "params", "foreach", "desc", "resources"}
 TOP_KEYS = {"stages", "params"}
 _VAR = re.compile(r"\$\{([^}]*)\}")
 _ITEM_VARS = {"item", "item.name", "item.parent"}
@@ -45,6 +47,7 @@ class StageDef:
     params: tuple[str, ...]
     foreach: Foreach | None
     desc: str = ""
+    resources: Resources = Resources()
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,7 @@ class Item:
     deps: tuple[str, ...]
     outs: tuple[str, ...]
     params: tuple[str, ...]
+    resources: Resources = Resources()  # not in definition_hash: where an item runs never changes what it computes
 
     @property
     def id(self) -> str:
@@ -212,7 +216,11 @@ def parse_stage(name: str, body: Any, params: dict[str, Any]) -> StageDef:
     if len(set(o.rstrip("/") for o in outs)) != len(outs):
         raise _err(name, "outs", "the same path is listed twice")
     desc = body.get("desc") or ""
-    return StageDef(name, call, cmd, tuple(deps), tuple(outs), tuple(keys), foreach, str(desc))
+    try:
+        resources = R.parse(body.get("resources"))
+    except ValueError as exc:
+        raise _err(name, "resources", str(exc)) from None
+    return StageDef(name, call, cmd, tuple(deps), tuple(outs), tuple(keys), foreach, str(desc), resources)
 
 
 def substitute(text: str, item: str | None, params: dict[str, Any] | None = None) -> str:
@@ -325,7 +333,7 @@ def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
     """The concrete items of a stage now (a glob foreach reads the workspace)."""
     if stage.foreach is None:
         return [Item(stage.name, None, stage.call, stage.cmd and substitute_cmd(stage.cmd, None, pipeline.params),
-                     stage.deps, stage.outs, stage.params)]
+                     stage.deps, stage.outs, stage.params, stage.resources)]
     if stage.foreach.kind == "glob":
         keys = glob_items(pipeline.root, stage.foreach.pattern)
     elif stage.foreach.kind == "call":
@@ -343,6 +351,7 @@ def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
                 tuple(norm_path(stage.name, f"deps (item '{key}')", substitute(d, key)) for d in stage.deps),
                 tuple(norm_path(stage.name, f"outs (item '{key}')", substitute(o, key)) for o in stage.outs),
                 tuple(substitute(p, key) for p in stage.params),
+                stage.resources,
             )
         )
     return items

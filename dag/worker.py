@@ -36,6 +36,8 @@ class Task:
     outs: list[str] = field(default_factory=list)
     declared_outs: list[str] = field(default_factory=list)
     jobs: int = 1
+    resources: dict[str, float] = field(default_factory=lambda: {"cpus": 1.0, "gpus": 0.0, "memory": 0})
+    attempt: int = 1  # > 1 when an executor retries a task whose worker or node was lost
 
 
 @dataclass

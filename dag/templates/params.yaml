@@ -60,3 +60,5 @@ train:
             models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, mean_pose]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)
+# Where `a2f run` runs items (flags --executor/--address and A2F_EXECUTOR/A2F_RAY_ADDRESS override this):
+# executor: {kind: ray, address: "10.0.0.5:6379"}   # a Ray cluster sharing this workspace's filesystem

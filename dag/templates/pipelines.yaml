@@ -46,6 +46,7 @@ stages:
     foreach: {call: "training.items:train_items"}
     deps: [shards/]
     params: [train.profile, train.profiles, train.actors]
+    resources: {cpus: 1, gpus: 0}   # gpus: 1 to place each model on a GPU node (Ray), never changes results
     outs: ["models/${item}/"]
   evaluate:
     desc: held-out RMSE per set and model in Table 1's shape (simulated and real speech apart), plots, loss curves and a preview video

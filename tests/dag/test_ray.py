@@ -1,0 +1,141 @@
+"""The Ray executor on a real two-node cluster on loopback (a head and a second node, one CPU each): the same outputs
+and lock as local processes, a node lost mid-item retried elsewhere, and no more tasks at once than CPUs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from tests import campaign as C
+from tests.conftest import REPO, a2f
+
+NODE = {"num_cpus": 1, "object_store_memory": 80 * 2**20, "node_ip_address": "127.0.0.1"}
+
+STEPS = '''
+import json, os, time
+
+def slow(params, ctx):
+    import ray
+    node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
+    with open(ctx.root / "events.jsonl", "a") as fh:
+        fh.write(json.dumps({"item": ctx.item, "node": node, "start": time.time()}) + "\\n")
+    time.sleep(float(params["slow"]["seconds"]))
+    with open(ctx.root / "events.jsonl", "a") as fh:
+        fh.write(json.dumps({"item": ctx.item, "node": node, "end": time.time()}) + "\\n")
+    ctx.outs[0].write_text(ctx.item * 3)
+'''
+
+
+def _pipeline(cpus: int = 1, items: int = 4) -> str:
+    return textwrap.dedent(f'''
+    params:
+      slow: {{seconds: 1.5}}
+    stages:
+      slow:
+        call: steps:slow
+        foreach: [{", ".join(f"i{k}" for k in range(items))}]
+        params: [slow.seconds]
+        resources: {{cpus: {cpus}}}
+        outs: ["out/${{item}}.txt"]
+    ''')
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A head and one more node, one CPU each, on 127.0.0.1 (skips naming why if Ray cannot start)."""
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install -e .[ray])")
+    from ray.cluster_utils import Cluster
+
+    try:
+        c = Cluster(initialize_head=True, head_node_args={**NODE, "include_dashboard": False})
+        second = c.add_node(**NODE)
+        c.wait_for_nodes()
+    except Exception as exc:  # noqa: BLE001 - any reason Ray cannot start here
+        pytest.skip(f"Ray cannot start a cluster here: {type(exc).__name__}: {exc}")
+    assert ray  # imported for the skip
+    yield c, second
+    c.shutdown()
+
+
+def _toy(tmp_path, cpus=1, items=4):
+    ws = tmp_path / "ws"
+    ws.mkdir(parents=True)
+    (ws / "pipelines.yaml").write_text(_pipeline(cpus, items))
+    (ws / "steps.py").write_text(STEPS)
+    return ws
+
+
+def _events(ws):
+    return [json.loads(line) for line in (ws / "events.jsonl").read_text().splitlines()]
+
+
+def _most_at_once(events) -> int:
+    marks = sorted([(e["start"], 1) for e in events if "start" in e] + [(e["end"], -1) for e in events if "end" in e])
+    now = most = 0
+    for _, d in marks:
+        now += d
+        most = max(most, now)
+    return most
+
+
+def test_pipeline_on_ray_gives_the_local_outputs_and_lock(cluster, tmp_path):
+    c, _ = cluster
+    template = C.build(tmp_path / "template", C.make_external(tmp_path / "external"))
+    local = C.copy_workspace(template, tmp_path / "local")
+    assert C.run(local).returncode == 0
+    remote = C.copy_workspace(template, tmp_path / "remote")
+    proc = C.cli(remote, "run", "--executor", "ray", "--address", c.address)
+    assert proc.returncode == 0, proc.stderr
+    assert C.differences(C.outputs(local), C.outputs(remote)) == []
+
+
+def test_no_more_tasks_at_once_than_cpus(cluster, tmp_path):
+    c, _ = cluster
+    ws = _toy(tmp_path, cpus=1, items=4)
+    a2f(ws, "run", "--executor", "ray", "--address", c.address, check=True, timeout=120)
+    assert _most_at_once(_events(ws)) == 2  # two nodes of one CPU
+    ws2 = _toy(tmp_path / "one", cpus=1, items=3)
+    a2f(ws2, "run", "--executor", "ray", "--address", c.address, "-j", "1", check=True, timeout=120)
+    assert _most_at_once(_events(ws2)) == 1  # -j 1: a budget of one CPU
+
+
+def test_an_item_no_node_can_hold_fails_in_one_line(cluster, tmp_path):
+    c, _ = cluster
+    ws = _toy(tmp_path, cpus=2, items=1)
+    proc = a2f(ws, "run", "--executor", "ray", "--address", c.address, timeout=120)
+    assert proc.returncode == 1 and "asks for 2 CPUs; the largest node of the cluster has 1" in proc.stderr
+
+
+def test_a_stage_failure_is_not_retried(cluster, tmp_path):
+    c, _ = cluster
+    ws = _toy(tmp_path, items=1)
+    (ws / "steps.py").write_text(STEPS.replace("    time.sleep(", "    raise ValueError('data/x.csv line 3: bad')\n    time.sleep("))
+    proc = a2f(ws, "run", "--executor", "ray", "--address", c.address, timeout=120)
+    assert proc.returncode == 1 and "data/x.csv line 3: bad" in proc.stderr and "retry" not in proc.stderr
+    assert len(_events(ws)) == 1
+
+
+def test_an_item_lost_with_its_node_is_retried_on_the_head(cluster, tmp_path):
+    c, second = cluster
+    ws = _toy(tmp_path, items=2)
+    (ws / "pipelines.yaml").write_text(_pipeline(1, 2).replace("seconds: 1.5", "seconds: 6"))
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
+                             c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not ((ws / "events.jsonl").exists() and any(e["node"] == second.node_id for e in _events(ws))):
+        assert time.monotonic() < deadline and proc.poll() is None, "no item started on the second node"
+        time.sleep(0.1)
+    c.remove_node(second)  # its raylet and workers die, as with a lost machine
+    out, err = proc.communicate(timeout=120)
+    c.add_node(**NODE)  # for whatever runs after
+    assert proc.returncode == 0, err
+    assert "retry 1/3" in err and "retried" in err  # in the log and the timing table
+    assert sorted(p.read_text() for p in (ws / "out").iterdir()) == ["i0i0i0", "i1i1i1"]
+    assert not list((ws / "out").glob(".*"))
