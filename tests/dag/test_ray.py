@@ -139,3 +139,23 @@ def test_an_item_lost_with_its_node_is_retried_on_the_head(cluster, tmp_path):
     assert "retry 1/3" in err and "retried" in err  # in the log and the timing table
     assert sorted(p.read_text() for p in (ws / "out").iterdir()) == ["i0i0i0", "i1i1i1"]
     assert not list((ws / "out").glob(".*"))
+
+
+def test_ctrl_c_cancels_the_tasks_in_flight(cluster, tmp_path):
+    import signal
+
+    c, _ = cluster
+    ws = _toy(tmp_path, items=2)
+    (ws / "pipelines.yaml").write_text(_pipeline(1, 2).replace("seconds: 1.5", "seconds: 8"))
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
+                             c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not ((ws / "events.jsonl").exists() and len(_events(ws)) >= 2):
+        assert time.monotonic() < deadline and proc.poll() is None, "the items never started"
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err
+    time.sleep(9)  # past the items' own end: a task still running would write its end event now
+    assert not any("end" in e for e in _events(ws)) and not (ws / "out").exists()
