@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(PY) bench/loader.py
 	$(PY) bench/pipeline.py
 	$(PY) bench/inference.py
+	$(PY) bench/ray_overhead.py
 
 clean-workspace:
 	rm -rf .a2f logs fixtures raw imported aligned features shards models reports pipelines.lock catalog.yaml
