@@ -1,4 +1,5 @@
-"""import + align + features + shard wall time per hour of session, at paper scale (2 h), as a real-time factor.
+"""import + align + features + shard wall time per hour of session, at paper scale (2 h), as a real-time factor;
+then one more take added, and the time to bring the shards up to date against that full build.
 
 Usage: python bench/pipeline.py [--scale 1.0] [-j 2]
 Scale 1.0 is the paper's corpus: 15 min for each of F1-F4 and 30 min for each of M1-M2, in one-minute
@@ -43,6 +44,15 @@ def main() -> None:
         print(f"capture (simulate + replay, not counted): {capture_s:.1f} s")
         print(f"import + align + features + shard: {wall:.1f} s = {wall / hours:.0f} s per hour of session, "
               f"{hours * 3600 / wall:.0f}x real time")
+        more = ["--set", f"capture.takes=[{', '.join(takes + ['F1/sim-900'])}]", "--set", "capture.video=none"]
+        subprocess.run([*a2f, "run", "capture", *more], check=True, capture_output=True, cwd=REPO)
+        t0 = time.perf_counter()
+        proc = subprocess.run([*a2f, "run", "shard", "-j", str(args.jobs), *more], check=True, capture_output=True,
+                              text=True, cwd=REPO)
+        inc = time.perf_counter() - t0
+        shard_line = next((line for line in proc.stderr.splitlines() if line.startswith("shard ")), "")
+        print(f"one take added to {len(takes)}: shards up to date in {inc:.1f} s ({inc / wall:.1%} of the full build; "
+              f"shard stage: {shard_line.split()[-1] if shard_line else '?'}), one file written plus the manifest")
 
 
 if __name__ == "__main__":

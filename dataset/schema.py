@@ -11,7 +11,7 @@ from capture.rigs import Rig
 
 IMPORTED_VERSION = 2  # 2: width and channel names from the take's rig (v1: Faceshift's 51)
 ALIGNED_VERSION = 2
-SHARD_VERSION = 2  # 2: variable-width targets (one rig per subset), rig and actor per subset in the manifest
+SHARD_VERSION = 3  # 2: variable-width targets, rig and actor per subset in the manifest; 3: one file per take
 
 
 def _meta(kind: str, version: int, rig: Rig | None) -> dict[str, str]:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 from collections import defaultdict
 from dataclasses import asdict
 from pathlib import Path
 
 import pyarrow as pa
-import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from capture.rigs import Rig
@@ -22,6 +23,7 @@ from .schema import ALIGNED, SHARD_VERSION, check, fixed_list, rig_of, shard_sch
 from .sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 FEATURES_FILE = "frames.parquet"
+FEATURES_SHA = "frames.sha256"  # the features file's sha256, written beside it: shards list it without rereading
 # '_' keeps plain readers (pandas, pyarrow, DuckDB globbing *.parquet) from taking the manifest for data
 MANIFEST = "_manifest.json"
 TAKE_META = b"a2f.take"  # the take's subset, actor, face region, pinned split and rig, in its features file
@@ -66,6 +68,7 @@ def run_features(params: dict, ctx) -> None:
             "split": session.split or "", "simulated": (raw / "truth.json").is_file(), "rig": rig.to_dict()}
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), TAKE_META: json.dumps(info).encode()})
     pq.write_table(table, ctx.outs[0] / FEATURES_FILE, compression="zstd", row_group_size=1 << 16)
+    (ctx.outs[0] / FEATURES_SHA).write_text(sha256_file(ctx.outs[0] / FEATURES_FILE) + "\n", encoding="utf-8")
     ctx.log.info("features %s: %d frames x %d, %s rig %s", ctx.item, table.num_rows, p.dim, session.face_region, rig.name)
 
 
@@ -109,9 +112,28 @@ def _subset_record(subset: str, takes: list[tuple[str, Path, dict]], rigs: dict)
             "simulated": all(info["simulated"] for _, _, info in takes)}
 
 
+def _place(src: Path, dest: Path) -> None:
+    """The take's features file as its shard file: a hard link (no bytes rewritten), a copy across filesystems."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.link(src, dest)
+    except OSError:
+        shutil.copyfile(src, dest)
+
+
+def _sha(f: Path) -> str:
+    side = f.with_name(FEATURES_SHA)
+    if side.is_file():
+        text = side.read_text(encoding="utf-8").strip()
+        if len(text) == 64:
+            return text
+    return sha256_file(f)
+
+
 def build_shards(features_root: Path, out: Path, split_params: dict, feature_params: FeatureParams,
                  progress=None, previous: dict | None = None) -> dict:
-    """Write the Hive-partitioned dataset `out/subset=S/split=P/part-*.parquet` and return its manifest.
+    """Write the Hive-partitioned dataset `out/subset=S/split=P/take=<id>.parquet` (one file per take, linked
+    from its features file, so adding a take writes one file plus the manifest) and return its manifest.
 
     `previous` is the manifest this one replaces: splits recorded there are kept (see `splits`).
     """
@@ -121,7 +143,6 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     manifest: dict = {"schema_version": SHARD_VERSION, "features": asdict(feature_params), "feature_dim": feature_params.dim,
                       "subsets": {}, "rigs": {}, "splits": {}, "pinned": [], "rows": {}, "files": {},
                       "split_params": split_params}
-    tables = []
     for subset in sorted(by_subset):
         takes = by_subset[subset]
         manifest["subsets"][subset] = _subset_record(subset, takes, manifest["rigs"])
@@ -130,34 +151,20 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
         roles = S.assign([t for t, _, _ in takes], seed, float(split_params.get("validation", 0.15)),
                          float(split_params.get("test", 0.15)), pinned=pinned, recorded=recorded)
         for take, f, _ in takes:
-            t = pq.read_table(f)
             role = roles[take]
+            rows = pq.read_metadata(f).num_rows  # the footer only
             manifest["splits"].setdefault(subset, {}).setdefault(role, []).append(take)
             manifest["rows"].setdefault(subset, {}).setdefault(role, 0)
-            manifest["rows"][subset][role] += t.num_rows
-            t = t.append_column("subset", pa.array([subset] * t.num_rows, pa.string()))
-            t = t.append_column("split", pa.array([role] * t.num_rows, pa.string()))
-            tables.append(t.replace_schema_metadata(None))
+            manifest["rows"][subset][role] += rows
+            rel = f"subset={subset}/split={role}/take={take.split('/', 1)[1]}.parquet"
+            _place(f, out / rel)
+            manifest["files"][rel] = {"take": take, "sha256": _sha(f), "bytes": f.stat().st_size, "rows": rows}
         if progress:
             progress(subset)
     manifest["pinned"].sort()
-    if tables:
-        _write_parts(pa.concat_tables(tables), out, manifest)
+    manifest["files"] = dict(sorted(manifest["files"].items()))
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     return manifest
-
-
-def _write_parts(table: pa.Table, out: Path, manifest: dict) -> None:
-    part = ds.partitioning(pa.schema([("subset", pa.string()), ("split", pa.string())]), flavor="hive")
-    ds.write_dataset(table, out, format="parquet", partitioning=part, basename_template="part-{i}.parquet",
-                     max_rows_per_group=1 << 16, min_rows_per_group=1 << 14, max_rows_per_file=1 << 22,
-                     existing_data_behavior="overwrite_or_ignore",
-                     file_options=ds.ParquetFileFormat().make_write_options(compression="zstd"))
-    for f in sorted(out.rglob("part-*.parquet")):  # pyarrow numbers parts without padding: part-0 -> part-00000
-        f.rename(f.with_name(f"part-{int(f.stem.split('-')[1]):05d}.parquet"))
-    for f in sorted(out.rglob("*.parquet")):
-        rel = f.relative_to(out).as_posix()
-        manifest["files"][rel] = {"sha256": sha256_file(f), "bytes": f.stat().st_size, "rows": pq.read_metadata(f).num_rows}
 
 
 def run_shards(params: dict, ctx) -> None:

@@ -49,7 +49,7 @@ def test_every_take_becomes_rows_of_the_hive_dataset(ws):
     assert {"train", "validation", "test"} == set(manifest["splits"]["F1"])  # 3 takes: every split gets one
     for rel, info in manifest["files"].items():
         path = ws / "shards" / rel
-        assert rel.startswith("subset=") and "/split=" in rel and path.name.startswith("part-0000")
+        assert rel.startswith("subset=") and "/split=" in rel and path.name == f"take={info['take'].split('/')[1]}.parquet"
         assert hashlib.sha256(path.read_bytes()).hexdigest() == info["sha256"]
 
 
@@ -114,3 +114,23 @@ def test_rejected_export_creates_no_take(ws, tmp_path):
     assert not (ws / "raw" / "M2").exists() or not list((ws / "raw" / "M2").iterdir())
     escape = a2f(ws, "add-take", "--solver", str(bad), "--audio", str(wav), "--subset", "../x")
     assert escape.returncode == 2 and "no path separators" in escape.stderr
+
+
+def test_adding_a_take_writes_one_shard_file_and_the_manifest(tmp_path):
+    ws = tmp_path / "ws"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    add_external(ws, "a", 1)
+    add_external(ws, "b", 2)
+    a2f(ws, "run", "shard", check=True, timeout=300)
+    before = json.loads((ws / "shards" / MANIFEST).read_text())["files"]
+    inodes = {rel: (ws / "shards" / rel).stat().st_ino for rel in before}
+    add_external(ws, "c", 3)
+    a2f(ws, "run", "shard", check=True, timeout=300)
+    after = json.loads((ws / "shards" / MANIFEST).read_text())["files"]
+    new = sorted(set(after) - set(before))
+    assert len(new) == 1 and new[0].endswith("/take=c.parquet")
+    for rel, info in before.items():  # the old takes' files: the same bytes, not rewritten (the same inode)
+        assert after[rel] == info and (ws / "shards" / rel).stat().st_ino == inodes[rel]
+    feature = ws / "features" / "X1" / "c" / "frames.parquet"
+    assert (ws / "shards" / new[0]).stat().st_ino == feature.stat().st_ino  # linked from its features file
+    assert len(pd.read_parquet(ws / "shards")) == sum(v["rows"] for v in after.values())
