@@ -1,5 +1,5 @@
 """Overhead per item of the Ray executor against local worker processes, on the same workload in one command:
-trivial items (a stage that writes one small file) and, throughput-wise, one node against two nodes of one CPU
+trivial items (a stage that writes one small file), import items (a real stage on external takes) and, throughput-wise, one node against two nodes of one CPU
 each (a real Ray cluster on loopback, as in tests/dag/test_ray.py).
 
     python bench/ray_overhead.py --items 40      # about 2 minutes on 2 cores
@@ -35,6 +35,24 @@ def workspace(root: Path, items: int, func: str) -> Path:
     return root
 
 
+def import_workspace(root: Path, takes: int) -> Path:
+    """A workspace of `takes` external 8 s takes (a toy rig's matrix export and audio): its import items are real work."""
+    sys.path.insert(0, str(REPO))
+    from tests.rig_takes import write_take
+
+    shutil.rmtree(root, ignore_errors=True)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    subprocess.run([sys.executable, "-m", "dag.cli", "init", str(root), "--no-simulator"], check=True, env=env,
+                   capture_output=True)
+    for k in range(takes):
+        values, names, audio = write_take(root.parent / f"{root.name}-export-{k}", k)
+        subprocess.run([sys.executable, "-m", "dag.cli", "-C", str(root), "add-take", "--solver", str(values),
+                        "--channel-names", str(names), "--audio", str(audio), "--rig", "toy6", "--fps", "30",
+                        "--mouth", "jaw_drop", "--subset", "X1", "--take", f"t{k:03d}"], check=True, env=env,
+                       capture_output=True)
+    return root
+
+
 def timed_run(ws: Path, *args: str) -> float:
     """Wall seconds of one `a2f run` (everything stale)."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -59,9 +77,12 @@ def main() -> int:
         try:
             cluster.wait_for_nodes()
             for func in ("touch", "busy"):
-                local = timed_run(workspace(base / f"local-{func}", args.items, func), "-j", "2")
+                local = timed_run(workspace(base / f"local-{func}", args.items, func), "-j", "1")
                 one = timed_run(workspace(base / f"ray1-{func}", args.items, func), "--executor", "ray", "--address", cluster.address)
-                rows[func] = {"local_j2_s": local, "ray_1_node_s": one}
+                rows[func] = {"local_j1_s": local, "ray_1_node_s": one}
+            imports = {"local_j1_s": timed_run(import_workspace(base / "imp-local", args.items // 2), "import", "-j", "1"),
+                       "ray_1_node_s": timed_run(import_workspace(base / "imp-ray", args.items // 2), "import",
+                                                 "--executor", "ray", "--address", cluster.address)}
             second = cluster.add_node(**NODE)
             cluster.wait_for_nodes()
             for func in ("touch", "busy"):
@@ -71,8 +92,12 @@ def main() -> int:
         finally:
             cluster.shutdown()
     n = args.items
-    for func, r in rows.items():
-        print(f"{func:>5}: {n} items; local -j 2 {r['local_j2_s']:.1f} s ({1000 * r['local_j2_s'] / n:.0f} ms/item), "
+    m = n // 2
+    print(f"import: {m} external takes; local -j 1 {imports['local_j1_s']:.1f} s ({1000 * imports['local_j1_s'] / m:.0f} ms/item), "
+          f"Ray 1 node {imports['ray_1_node_s']:.1f} s ({1000 * imports['ray_1_node_s'] / m:.0f} ms/item)")
+    rows["import"] = imports
+    for func, r in ((k, v) for k, v in rows.items() if k != "import"):
+        print(f"{func:>5}: {n} items; local -j 1 {r['local_j1_s']:.1f} s ({1000 * r['local_j1_s'] / n:.0f} ms/item), "
               f"Ray 1 node {r['ray_1_node_s']:.1f} s ({1000 * r['ray_1_node_s'] / n:.0f} ms/item), "
               f"Ray 2 nodes {r['ray_2_nodes_s']:.1f} s ({1000 * r['ray_2_nodes_s'] / n:.0f} ms/item; "
               f"{r['ray_1_node_s'] / r['ray_2_nodes_s']:.2f}x one node)")
