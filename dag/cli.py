@@ -214,6 +214,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
     p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
 
+    p = sub.add_parser("push", help="publish shards and models to an S3 remote (parts first, the manifest last)")
+    p.add_argument("--remote", help="a remote of params.yaml's `remotes:` (default: A2F_REMOTE, else the first)")
+    p.add_argument("--only", choices=["shards", "models"], help="push only these")
+    p.set_defaults(func=_plugin("dataset.remote", "cmd_push"))
+
     p = sub.add_parser("attach-solver", help="attach a face solver's export to a captured take (live or replayed)")
     p.add_argument("take", metavar="TAKE_DIR", help="the take folder (e.g. raw/M2/t1)")
     p.add_argument("file", metavar="FILE", help="the export: Faceshift-style or Live Link CSV, .npy or .npz")

@@ -41,10 +41,74 @@ class TakeArrays:
     rig: str = "faceshift51"
 
 
-def read_manifest(root: Path) -> dict:
-    """A shard dataset's manifest; ValueError naming the file when it is missing or of another version."""
-    path = root / MANIFEST
-    manifest = read_json(path, missing="missing (not a shard dataset; run `a2f run shard`)")
+def is_remote(root) -> bool:
+    """Whether a shard location is an s3:// URI rather than a folder."""
+    return str(root).startswith("s3://")
+
+
+class _Store:
+    """A shard dataset's files, in a local folder or behind an s3:// URI (endpoint and scheme may ride in the URI's
+    query, credentials come from the environment), read through one pyarrow filesystem."""
+
+    def __init__(self, root) -> None:
+        from pyarrow import fs
+
+        self.root = root
+        if is_remote(root):
+            try:
+                self.fs, self.base = fs.FileSystem.from_uri(str(root))
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"{root}: not a usable S3 location ({' '.join(str(exc).split())[:160]})") from None
+        else:
+            self.fs, self.base = fs.LocalFileSystem(), str(Path(root))
+        self.base = self.base.rstrip("/")
+
+    def where(self, rel: str) -> str:
+        """How messages name a file of the dataset."""
+        return f"{str(self.root).split('?')[0].rstrip('/')}/{rel}"
+
+    def read_bytes(self, rel: str) -> bytes:
+        """A file's bytes; FileNotFoundError when absent, ValueError for an unreachable store."""
+        from pyarrow import fs
+
+        try:
+            if self.fs.get_file_info(f"{self.base}/{rel}").type != fs.FileType.File:
+                raise FileNotFoundError(rel)
+            with self.fs.open_input_stream(f"{self.base}/{rel}") as fh:
+                return fh.read()
+        except FileNotFoundError:
+            raise
+        except OSError as exc:
+            raise ValueError(f"{self.where(rel)}: cannot be read ({' '.join(str(exc).split())[:160]})") from None
+
+    def parquet_files(self) -> dict[str, int]:
+        """Relative path -> size of every .parquet file under the dataset."""
+        from pyarrow import fs
+
+        try:
+            infos = self.fs.get_file_info(fs.FileSelector(self.base, recursive=True, allow_not_found=True))
+        except OSError as exc:
+            raise ValueError(f"{self.root}: cannot be listed ({' '.join(str(exc).split())[:160]})") from None
+        return {i.path[len(self.base) + 1:]: i.size for i in infos
+                if i.type == fs.FileType.File and i.path.endswith(".parquet")}
+
+
+def read_manifest(root) -> dict:
+    """A shard dataset's manifest (a folder or an s3:// URI); ValueError naming the file when it is missing or of
+    another version."""
+    import json
+
+    store = _Store(root)
+    path = store.where(MANIFEST)
+    if not is_remote(root):
+        manifest = read_json(Path(root) / MANIFEST, missing="missing (not a shard dataset; run `a2f run shard`)")
+    else:
+        try:
+            manifest = json.loads(store.read_bytes(MANIFEST))
+        except FileNotFoundError:
+            raise ValueError(f"{path}: missing (not a shard dataset; push one with `a2f push`)") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("schema_version") != SHARD_VERSION:
         raise ValueError(f"{path}: shard schema {manifest.get('schema_version') if isinstance(manifest, dict) else None!r}, expected {SHARD_VERSION}; rerun shard")
     return manifest
@@ -60,9 +124,11 @@ def shards_key(manifest: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
-def verify_files(root: Path, manifest: dict, subsets: list[str] | None, split: str | None) -> None:
+def verify_files(root, manifest: dict, subsets: list[str] | None, split: str | None) -> None:
     """ValueError naming the first part file of the selection that is missing, unlisted, truncated or edited."""
     listed = manifest.get("files") or {}
+    if is_remote(root):
+        return _verify_remote(_Store(root), listed, subsets, split)
 
     def chosen(rel: str) -> bool:
         keys = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
@@ -79,6 +145,25 @@ def verify_files(root: Path, manifest: dict, subsets: list[str] | None, split: s
             raise ValueError(f"{path}: sha256 differs from {root / MANIFEST}: truncated or edited since it was written (rerun shard)")
 
 
+def _chosen(rel: str, subsets: list[str] | None, split: str | None) -> bool:
+    keys = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
+    return (not subsets or keys.get("subset") in subsets) and (not split or keys.get("split") == split)
+
+
+def _verify_remote(store: _Store, listed: dict, subsets: list[str] | None, split: str | None) -> None:
+    import hashlib
+
+    there = store.parquet_files()
+    for rel in sorted(r for r in set(there) | set(listed) if _chosen(r, subsets, split)):
+        if rel not in listed:
+            raise ValueError(f"{store.where(rel)}: not listed in {store.where(MANIFEST)} (push again)")
+        if rel not in there:
+            raise ValueError(f"{store.where(rel)}: listed in {store.where(MANIFEST)} but missing (push again)")
+        data = store.read_bytes(rel)
+        if len(data) != listed[rel]["bytes"] or hashlib.sha256(data).hexdigest() != listed[rel]["sha256"]:
+            raise ValueError(f"{store.where(rel)}: sha256 differs from {store.where(MANIFEST)}: truncated or edited (push again)")
+
+
 def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
     """The rig shared by `subsets`; RigMismatch names two subsets of different rigs."""
     rigs = {s: manifest["subsets"][s]["rig"] for s in subsets if s in manifest.get("subsets", {})}
@@ -90,14 +175,15 @@ def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
     return names[0] if names else ""
 
 
-def load_takes(root: Path, subsets: list[str] | None = None, split: str | None = None) -> list[TakeArrays]:
+def load_takes(root, subsets: list[str] | None = None, split: str | None = None) -> list[TakeArrays]:
     """Read the takes of some subsets and one split from a shard dataset, in take and frame order (one rig only)."""
     manifest = read_manifest(root)
     dim = int(manifest["feature_dim"])
     rig = one_rig(manifest, subsets or sorted(manifest.get("subsets", {})), str(root))
     width = len(manifest["rigs"][rig]["channels"]) if rig else 0
     verify_files(root, manifest, subsets, split)
-    data = ds.dataset(root, format="parquet", partitioning="hive")
+    store = _Store(root)
+    data = ds.dataset(store.base, filesystem=store.fs, format="parquet", partitioning="hive")
     expr = None
     if subsets:
         expr = pc.field("subset").isin(subsets)

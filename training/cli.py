@@ -11,15 +11,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train --model with --hidden on --subsets' train takes, early-stopped on their validation takes."""
     from dag.errors import UserError
     from dag.params import load_yaml
-    from dataset.loader import RigMismatch, load_takes, read_manifest
+    from dataset.loader import RigMismatch, is_remote, load_takes, read_manifest
 
     from .checkpoint import CheckpointError
     from .stage import profile
     from .trainer import TrainConfig, train
 
     root = Path(args.C).resolve()
-    shards = Path(args.shards) if args.shards else root / "shards"
-    if not (shards / "_manifest.json").is_file():
+    shards = (args.shards if is_remote(args.shards) else Path(args.shards)) if args.shards else root / "shards"
+    if not is_remote(shards) and not (shards / "_manifest.json").is_file():
         raise UserError(f"{shards}: no shard dataset (run `a2f run shard` first, or give --shards)", code=2)
     subsets = [s.strip() for s in args.subsets.split(",") if s.strip()]
     settings = {}
