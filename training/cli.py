@@ -9,6 +9,7 @@ from pathlib import Path
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Train --model with --hidden on --subsets' train takes, early-stopped on their validation takes."""
+    from dag import durable
     from dag.errors import UserError
     from dag.params import load_yaml
     from dataset.loader import RigMismatch, is_remote, load_takes, read_manifest
@@ -62,6 +63,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         summary = train(cfg, train_takes, val_takes, out, progress=progress, log=lambda s: print(s, flush=True), meta=meta)
     except CheckpointError as exc:
         raise UserError(str(exc), code=2) from None
-    (out / "summary.json").write_text(json.dumps({"model": args.model, "hidden": args.hidden, **summary}, indent=2) + "\n")
+    if summary.get("rank", 0) == 0:  # under torchrun only rank 0 writes, as it alone writes checkpoints
+        durable.write_text(out / "summary.json", json.dumps({"model": args.model, "hidden": args.hidden, **summary}, indent=2) + "\n")
     print(json.dumps(summary), flush=True)
     return 0

@@ -134,3 +134,26 @@ def test_no_remote_declared_is_one_line(tmp_path):
     proc = a2f(ws, "push")
     assert proc.returncode == 2 and "remotes: none declared" in proc.stderr
     assert sys.executable
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_node_torchrun_trains_from_the_remote(s3, workspace, tmp_path):
+    """Two torchrun nodes (one process each, gloo on CPU, rendezvous on loopback) read the shards from S3."""
+    a2f(workspace, "push", "--only", "shards", check=True, env=CREDS)
+    torchrun = os.path.join(os.path.dirname(sys.executable), "torchrun")
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(REPO), **CREDS)
+    procs = [subprocess.Popen([torchrun, "--nnodes", "2", "--nproc-per-node", "1", "--node-rank", str(rank),
+                               "--master-addr", "127.0.0.1", "--master-port", str(port), "-m", "dag.cli", "-C",
+                               str(workspace), "train", "--shards", _uri(workspace), "--out", str(tmp_path / "ddp"), *TRAIN],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for rank in (0, 1)]
+    outs = [p.communicate(timeout=240)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs[0][-2000:] + outs[1][-2000:]
+    summary = json.loads((tmp_path / "ddp" / "summary.json").read_text())
+    assert summary["world"] == 2 and summary["rank"] == 0 and (tmp_path / "ddp" / "best.pt").is_file()
+    assert '"rank": 1, "world": 2' in outs[1]  # the second node trained too, on its share of the runs
