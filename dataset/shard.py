@@ -158,7 +158,8 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
             manifest["rows"][subset][role] += rows
             rel = f"subset={subset}/split={role}/take={take.split('/', 1)[1]}.parquet"
             _place(f, out / rel)
-            manifest["files"][rel] = {"take": take, "sha256": _sha(f), "bytes": f.stat().st_size, "rows": rows}
+            manifest["files"][rel] = {"take": take, "split": role, "rig": manifest["subsets"][subset]["rig"],
+                                      "sha256": _sha(f), "bytes": f.stat().st_size, "rows": rows}
         if progress:
             progress(subset)
     manifest["pinned"].sort()
