@@ -120,6 +120,15 @@ def _plugin(module: str, func: str):
     return handler
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("a2f")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with usage errors on one line (the usage itself is one `-h` away)."""
 
@@ -131,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.")
     parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
+    parser.add_argument("--version", action="version", version=f"a2f {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("init", help="write a new workspace")
@@ -213,6 +223,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
     p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
+
+    p = sub.add_parser("metrics", help="held-out RMSE per model and set; diff against another run or git revision",
+                       description="a2f metrics show [RUN]  |  a2f metrics diff OLD [NEW]: RUN, OLD and NEW are run folders "
+                                   "(a workspace, or a folder holding rmse.json) or git revisions of the workspace "
+                                   "(reports/rmse.json committed there); NEW defaults to the workspace. "
+                                   "Example: a2f metrics diff ../yesterday --changed")
+    p.add_argument("action", choices=["show", "diff"])
+    p.add_argument("old", nargs="?", metavar="OLD", help="show: the run to show; diff: the run to compare with")
+    p.add_argument("new", nargs="?", metavar="NEW", help="diff: the newer run (default: this workspace)")
+    p.add_argument("--format", choices=["table", "md", "json"], default="table")
+    p.add_argument("--changed", action="store_true", help="diff: only rows whose value changed")
+    p.set_defaults(func=_plugin("training.metrics", "cmd_metrics"))
 
     p = sub.add_parser("push", help="publish shards and models to an S3 remote (parts first, the manifest last)")
     p.add_argument("--remote", help="a remote of params.yaml's `remotes:` (default: A2F_REMOTE, else the first)")

@@ -1,0 +1,59 @@
+"""`a2f metrics show|diff` on the real rmse.json shape: run folders and git revisions, old/new/delta per model and set."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+from tests.conftest import a2f
+
+
+def _report(hmm_f1: float) -> dict:
+    """rmse.json as `evaluate` writes it (the parts metrics reads, with the rest of its shape)."""
+    return {"units": "0-1",
+            "models": {"bilstm_attn_32": {"F1": 0.0402, "M1": 0.0484, "mean": 0.0443},
+                       "hmm": {"F1": hmm_f1, "M1": 0.0512, "mean": round((hmm_f1 + 0.0512) / 2, 5)}},
+            "real": {"bilstm_attn_32": {"FG": 0.0232, "mean": 0.0232}},
+            "table1": {"bilstm_attn_32": {"F1": 0.0402}, "lstm": {"F1": 0.0402, "model": "lstm_32"}},
+            "per_channel": {}, "note": "..."}
+
+
+def _workspace(root, report):
+    (root / "reports").mkdir(parents=True)
+    (root / "reports" / "rmse.json").write_text(json.dumps(report))
+    return root
+
+
+def test_diff_between_two_run_folders(tmp_path):
+    old = _workspace(tmp_path / "yesterday", _report(0.0513))
+    new = _workspace(tmp_path / "today", _report(0.0500))
+    proc = a2f(new, "metrics", "diff", str(old))
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("simulated  hmm") and " F1 " in x)
+    assert line.split()[-3:] == ["0.0513", "0.0500", "-0.0013"]
+    rows = json.loads(a2f(new, "metrics", "diff", str(old), "--format", "json", "--changed").stdout)
+    assert {(r["model"], r["set"]) for r in rows} == {("hmm", "F1"), ("hmm", "mean")}
+    shown = a2f(new, "metrics", "show", "--format", "md").stdout
+    assert "| real | bilstm_attn_32 | FG | 0.0232 |" in shown
+
+
+def test_diff_against_a_git_revision(tmp_path):
+    ws = _workspace(tmp_path / "ws", _report(0.0513))
+    for cmd in (["init", "-q"], ["add", "reports/rmse.json"],
+                ["-c", "user.email=a@b", "-c", "user.name=a", "commit", "-qm", "run 1"]):
+        subprocess.run(["git", "-C", str(ws), *cmd], check=True)
+    (ws / "reports" / "rmse.json").write_text(json.dumps(_report(0.0490)))
+    proc = a2f(ws, "metrics", "diff", "HEAD", "--changed")
+    assert proc.returncode == 0, proc.stderr
+    assert "-0.0023" in proc.stdout
+
+
+def test_unknown_source_is_one_line(tmp_path):
+    ws = _workspace(tmp_path / "ws", _report(0.05))
+    proc = a2f(ws, "metrics", "diff", "no-such-run")
+    assert proc.returncode == 2 and "neither a run folder" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_version(tmp_path):
+    proc = a2f(tmp_path, "--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("a2f ")
