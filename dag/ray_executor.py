@@ -29,6 +29,23 @@ def _run_remote(task: Task, queue) -> Outcome:
     return worker.execute(task)
 
 
+def _fresh_outs(task: Task) -> None:
+    """Empty the temporary outs a lost attempt may have half-written, so the retry starts from nothing."""
+    import shutil
+    from pathlib import Path
+
+    if task.call is None:  # a cmd stage writes its outs in place; the runner set the old ones aside
+        return
+    for tmp, declared in zip(task.outs, task.declared_outs):
+        path = Path(tmp)
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        elif path.exists() or path.is_symlink():
+            path.unlink()
+        if declared.endswith("/"):
+            path.mkdir(parents=True, exist_ok=True)
+
+
 class RayExecutor(Executor):
     """Submits each task to a Ray cluster (started on this machine when no address is given)."""
 
@@ -123,6 +140,7 @@ class RayExecutor(Executor):
             self.retried[task.item_id] = self.retried.get(task.item_id, 0) + 1
             self._say(f"  {task.item_id}: {type(exc).__name__} (worker or node lost); retry {task.attempt}/{RETRIES}")
             task.attempt += 1
+            _fresh_outs(task)
             self._send(task, future)
 
     def _listen(self) -> None:
