@@ -3,7 +3,6 @@ and lock as local processes, a node lost mid-item retried elsewhere, and no more
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -13,6 +12,8 @@ import time
 import pytest
 
 from tests import campaign as C
+from tests.dag.events import most_at_once as _most_at_once
+from tests.dag.events import read_events as _events
 from tests.conftest import REPO, a2f
 
 NODE = {"num_cpus": 1, "object_store_memory": 80 * 2**20, "node_ip_address": "127.0.0.1"}
@@ -71,17 +72,17 @@ def _toy(tmp_path, cpus=1, items=4):
     return ws
 
 
-def _events(ws):
-    return [json.loads(line) for line in (ws / "events.jsonl").read_text().splitlines()]
-
-
-def _most_at_once(events) -> int:
-    marks = sorted([(e["start"], 1) for e in events if "start" in e] + [(e["end"], -1) for e in events if "end" in e])
-    now = most = 0
-    for _, d in marks:
-        now += d
-        most = max(most, now)
-    return most
+def _run_in_background(ws, c, seconds: float, started) -> subprocess.Popen:
+    """`a2f run --executor ray` on a 2-item toy pipeline of `seconds` per item, returned once `started(events)`."""
+    (ws / "pipelines.yaml").write_text(_pipeline(1, 2).replace("seconds: 1.5", f"seconds: {seconds}"))
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
+                             c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not ((ws / "events.jsonl").exists() and started(_events(ws))):
+        assert time.monotonic() < deadline and proc.poll() is None, "the items never started as expected"
+        time.sleep(0.1)
+    return proc
 
 
 def test_pipeline_on_ray_gives_the_local_outputs_and_lock(cluster, tmp_path):
@@ -124,14 +125,7 @@ def test_a_stage_failure_is_not_retried(cluster, tmp_path):
 def test_an_item_lost_with_its_node_is_retried_on_the_head(cluster, tmp_path):
     c, second = cluster
     ws = _toy(tmp_path, items=2)
-    (ws / "pipelines.yaml").write_text(_pipeline(1, 2).replace("seconds: 1.5", "seconds: 6"))
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
-                             c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not ((ws / "events.jsonl").exists() and any(e["node"] == second.node_id for e in _events(ws))):
-        assert time.monotonic() < deadline and proc.poll() is None, "no item started on the second node"
-        time.sleep(0.1)
+    proc = _run_in_background(ws, c, 6, lambda events: any(e["node"] == second.node_id for e in events))
     c.remove_node(second)  # its raylet and workers die, as with a lost machine
     out, err = proc.communicate(timeout=120)
     c.add_node(**NODE)  # for whatever runs after
@@ -146,14 +140,7 @@ def test_ctrl_c_cancels_the_tasks_in_flight(cluster, tmp_path):
 
     c, _ = cluster
     ws = _toy(tmp_path, items=2)
-    (ws / "pipelines.yaml").write_text(_pipeline(1, 2).replace("seconds: 1.5", "seconds: 8"))
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
-                             c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not ((ws / "events.jsonl").exists() and len(_events(ws)) >= 2):
-        assert time.monotonic() < deadline and proc.poll() is None, "the items never started"
-        time.sleep(0.1)
+    proc = _run_in_background(ws, c, 8, lambda events: len(events) >= 2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err

@@ -9,6 +9,7 @@ import pytest
 
 from dag.resources import Resources, parse, parse_memory
 from tests.conftest import a2f
+from tests.dag.events import most_at_once, read_events
 
 STEPS = '''
 import json, time
@@ -37,16 +38,6 @@ def test_bad_resources_are_one_line_spec_errors(tmp_path, raw, message):
     assert proc.returncode == 2 and "stage 's'" in proc.stderr and message in proc.stderr
 
 
-def _most_at_once(ws) -> int:
-    events = [json.loads(line) for line in (ws / "events.jsonl").read_text().splitlines()]
-    marks = sorted([(e["start"], 1) for e in events if "start" in e] + [(e["end"], -1) for e in events if "end" in e])
-    now = most = 0
-    for _, d in marks:
-        now += d
-        most = max(most, now)
-    return most
-
-
 @pytest.mark.parametrize("cpus, expected", [(1, 2), (2, 1)])
 def test_local_executor_counts_cpus_against_jobs(tmp_path, cpus, expected):
     (tmp_path / "steps.py").write_text(STEPS)
@@ -59,4 +50,4 @@ def test_local_executor_counts_cpus_against_jobs(tmp_path, cpus, expected):
         outs: ["out/${{item}}.txt"]
     '''))
     a2f(tmp_path, "run", "-j", "2", check=True, timeout=60)
-    assert _most_at_once(tmp_path) == expected
+    assert most_at_once(read_events(tmp_path)) == expected
