@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import UserError, one_line
+from .errors import InputError, UserError, one_line
 
 TEMPLATES = Path(__file__).parent / "templates"
 
@@ -236,6 +236,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--changed", action="store_true", help="diff: only rows whose value changed")
     p.set_defaults(func=_plugin("training.metrics", "cmd_metrics"))
 
+    p = sub.add_parser("takes", help="one row per take: rig, split, sync, QA and each stage's state, from the records",
+                       description="One row per take, read from the records (never recomputed): subset, actor, rig, split, "
+                                   "duration, frames, dropped frames, masked %, audio offset and its confidence z, drift, "
+                                   "the QA verdict and each per-take stage's state (done, stale: why, failed: error, not run). "
+                                   "Example: a2f takes --subset M1 --format csv > m1.csv")
+    p.add_argument("--subset", help="only this subset's takes")
+    p.add_argument("--held-back", action="store_true", help="only takes a QA gate keeps out of the shards")
+    p.add_argument("--format", choices=["table", "json", "csv"], default="table")
+    p.set_defaults(func=_plugin("dataset.takes", "cmd_takes"))
+
+    p = sub.add_parser("show", help="everything known about one take (session, reports, QA, shard, models)",
+                       description="Everything the records say about one take: session.json, the import and align "
+                                   "reports, the QA verdict, its shard file and rows, the models trained on it and each "
+                                   "stage's state; paths relative to the workspace. Example: a2f show M1/sim-003")
+    p.add_argument("take", metavar="TAKE", help="SUBSET/TAKE, as `a2f takes` lists it")
+    p.add_argument("--format", choices=["yaml", "json"], default="yaml")
+    p.set_defaults(func=_plugin("dataset.take_show", "cmd_show"))
+
+    p = sub.add_parser("qa", help="let a take through failed QA gates (accept) or undo that (revoke)",
+                       description="a2f qa accept TAKE... --reason TEXT [--gate GATE]: record in params.yaml's qa.accept "
+                                   "that these takes may pass the named gates (default: those they fail now); the next "
+                                   "`a2f run` reruns qa and shard only. a2f qa revoke TAKE...: apply the gates again. "
+                                   "Example: a2f qa accept F2/t07 --gate max_offset_s --reason 'offset checked by ear'")
+    p.add_argument("action", choices=["accept", "revoke"])
+    p.add_argument("takes", nargs="+", metavar="TAKE")
+    p.add_argument("--gate", action="append", help="a gate to let through (repeatable; all: every gate)")
+    p.add_argument("--reason", help="why (required for accept; recorded with your user name and the date)")
+    p.set_defaults(func=_plugin("dataset.qa_accept", "cmd_qa"))
+
     p = sub.add_parser("push", help="publish shards and models to an S3 remote (parts first, the manifest last)")
     p.add_argument("--remote", help="a remote of params.yaml's `remotes:` (default: A2F_REMOTE, else the first)")
     p.add_argument("--only", choices=["shards", "models"], help="push only these")
@@ -300,6 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"a2f: error: {one_line(exc)}", file=sys.stderr)
         return exc.code
+    except InputError as exc:  # bad input found by a package's reader: named in one line
+        print(f"a2f: error: {one_line(exc)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("a2f: interrupted", file=sys.stderr)
         return 130

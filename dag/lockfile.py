@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -13,20 +15,51 @@ from .fsutil import atomic_write_bytes
 LOCK_FILE = "pipelines.lock"
 SCHEMA = 1
 VOLATILE = ("finished", "duration_s")  # fields that differ between identical runs
+MIRROR = Path(".a2f") / "lock.json"  # the lock as JSON, keyed by the lock's stat: read ~20x faster than the YAML
+
+
+def _sig(st: os.stat_result) -> list[int]:
+    return [st.st_size, st.st_mtime_ns, st.st_ino]
+
+
+def _read_mirror(root: Path, st: os.stat_result) -> dict | None:
+    try:
+        doc = json.loads((root / MIRROR).read_bytes())
+    except (OSError, ValueError):
+        return None
+    return doc.get("lock") if isinstance(doc, dict) and doc.get("sig") == _sig(st) else None
+
+
+def _write_mirror(root: Path, st: os.stat_result, doc: dict) -> None:
+    try:
+        blob = json.dumps({"sig": _sig(st), "lock": doc}, separators=(",", ":"))
+        if json.loads(blob)["lock"] != doc:
+            return  # a value JSON cannot carry as YAML does (a date, an int key): no mirror
+        (root / MIRROR).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(root / MIRROR, blob.encode(), fsync=False)
+    except (OSError, TypeError, ValueError):
+        pass  # only a cache: the YAML stays the record
 
 
 class Lockfile:
     """Entries keyed by stage, then by item key ('' for a stage without foreach)."""
 
     def __init__(self, root: Path) -> None:
+        self.root = root
         self.path = root / LOCK_FILE
         self.stages: dict[str, dict[str, dict[str, Any]]] = {}
-        if not self.path.is_file():
-            return
         try:
-            doc = yaml.load(self.path.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-        except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise SpecError(f"{LOCK_FILE}: unreadable ({str(exc).splitlines()[0]}); delete it to rebuild everything") from None
+            st = self.path.stat()
+        except OSError:
+            return
+        doc = _read_mirror(root, st)
+        if doc is None:
+            try:
+                doc = yaml.load(self.path.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+            except (yaml.YAMLError, UnicodeDecodeError) as exc:
+                raise SpecError(f"{LOCK_FILE}: unreadable ({str(exc).splitlines()[0]}); delete it to rebuild everything") from None
+            if isinstance(doc, dict) and doc.get("schema") == SCHEMA:
+                _write_mirror(root, st, doc)
         if not isinstance(doc, dict) or doc.get("schema") != SCHEMA or not isinstance(doc.get("stages", {}), dict):
             raise SpecError(f"{LOCK_FILE}: unknown layout (schema {doc.get('schema') if isinstance(doc, dict) else '?'}); delete it to rebuild everything")
         for name, body in (doc.get("stages") or {}).items():
@@ -68,5 +101,7 @@ class Lockfile:
     def save(self, order: list[str]) -> None:
         """Write the lock atomically (temp file, fsync, rename)."""
         dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-        text = yaml.dump(self.to_doc(order), Dumper=dumper, sort_keys=False, default_flow_style=False, width=200)
+        doc = self.to_doc(order)
+        text = yaml.dump(doc, Dumper=dumper, sort_keys=False, default_flow_style=False, width=200)
         atomic_write_bytes(self.path, text.encode("utf-8"), fsync=True)
+        _write_mirror(self.root, self.path.stat(), doc)

@@ -86,6 +86,10 @@ class Console:
             st = self.stats.get(stage)
             if st is None or item_id not in st.running:
                 return
+            if "warning" in event:
+                self._write(f"  {item_id}: warning: {event['warning']}")
+                self._draw()
+                return
             st.running[item_id].update(event)
             if self.tty:
                 self._draw()

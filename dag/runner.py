@@ -18,6 +18,7 @@ from . import params as P
 from . import spec
 from .codever import code_hash
 from .errors import SpecError, StageFailed, UserError
+from .failures import Failures
 from .hashing import HashCache, PathHash
 from .lockfile import Lockfile
 from .progress import Console
@@ -106,7 +107,7 @@ def stale_reasons(item: Item, entry: dict[str, Any] | None, parts: Parts, cache:
         if key not in old_params:
             reasons.append(f"param {key} added ({value!r})")
         elif old_params[key] != value:
-            reasons.append(f"param {key} changed ({_short(old_params[key])} -> {_short(value)})")
+            reasons.append(f"param {key} changed ({_changes(old_params[key], value)})")
     old_deps = {d.get("path"): d.get("hash") for d in entry.get("deps") or []}
     for dep in parts.deps:
         if dep.hash is None:
@@ -121,6 +122,22 @@ def stale_reasons(item: Item, entry: dict[str, Any] | None, parts: Parts, cache:
         elif recorded.get(out) != now.hash:
             reasons.append(f"out {out} modified")
     return reasons
+
+
+def _changes(old: Any, new: Any, prefix: str = "") -> str:
+    """What differs between two param values: the changed sub-keys of mappings, else old -> new."""
+    if not (isinstance(old, dict) and isinstance(new, dict)):
+        return f"{prefix}{_short(old)} -> {_short(new)}"
+    parts = []
+    for k in list(old) + [k for k in new if k not in old]:
+        if k not in new:
+            parts.append(f"{prefix}{k} removed")
+        elif k not in old:
+            parts.append(f"{prefix}{k} added")
+        elif old[k] != new[k]:
+            parts.append(_changes(old[k], new[k], f"{prefix}{k}: " if not isinstance(old[k], dict) else f"{prefix}{k}."))
+    text = ", ".join(parts)
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def _short(value: Any) -> str:
@@ -215,6 +232,7 @@ class Run:
         self.remaining: dict[str, int] = {}
         self.stage_failed: set[str] = set()
         self.failures: list[str] = []
+        self.failed_record = Failures(root)
         self.stopping = False
         self.executor = None
 
@@ -339,6 +357,9 @@ class Run:
         if not ok:
             self._discard(item)
             self._fail_item(item.stage, item.id, error)
+            self.failed_record.failed(item.stage, item.key, error, f"logs/{item.log_name}")
+        else:
+            self.failed_record.succeeded(item.stage, item.key)
         log = os.path.relpath(self.root / "logs" / item.log_name, Path.cwd()) if not ok else ""
         self.console.item_end(item.stage, item.id, ok, error, log)
         self.remaining[item.stage] -= 1

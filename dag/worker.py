@@ -82,6 +82,17 @@ def serve(conn, queue) -> None:
         conn.send(outcome)
 
 
+class _Forward(logging.Handler):
+    """Sends a stage's warnings to the runner's console as well as to its log."""
+
+    def __init__(self, item_id: str) -> None:
+        super().__init__(logging.WARNING)
+        self.send = _report(item_id)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.send({"warning": " ".join(record.getMessage().split())})
+
+
 def _report(item_id: str):
     def send(event: dict[str, Any]) -> None:
         if _queue is not None:
@@ -102,7 +113,7 @@ def execute(task: Task) -> Outcome:
         handler = logging.StreamHandler(log)
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         logger = logging.getLogger(f"a2f.{task.item_id}")
-        logger.handlers[:] = [handler]
+        logger.handlers[:] = [handler, _Forward(task.item_id)]
         logger.setLevel(logging.INFO)
         logger.propagate = False
         old_out, old_err = sys.stdout, sys.stderr

@@ -42,6 +42,8 @@ class AlignReport:
     video_drift_ppm: float
     clock_source: str
     mouth_channels: list[str]  # the rig's mouth-opening channels the offset check used (none: not checked)
+    session_source: str = ""  # session.json `source`: capture | replay | simulate | add-take
+    audio_clock: bool = False  # an audio clock (audio_clock.csv) was recorded and fitted: drift measured
 
 
 @dataclass
@@ -119,6 +121,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         audio_rate_fitted=float(rate_true), audio_drift_ppm=round((rate_true / rate - 1) * 1e6, 2),
         video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source != "add-take" else 0.0,
         clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
+        session_source=session.source, audio_clock=source == AUDIO_CLOCK,
     )
     return out, placed, report
 

@@ -130,19 +130,30 @@ def _sha(f: Path) -> str:
     return sha256_file(f)
 
 
+def _recorded(previous: dict | None) -> dict[str, str]:
+    """Split of every take a previous manifest placed, held-back takes included."""
+    prev = previous or {}
+    recorded = {t: role for sub in (prev.get("splits") or {}).values() for role, ts in sub.items() for t in ts}
+    recorded.update(prev.get("held_back") or {})
+    return recorded
+
+
 def build_shards(features_root: Path, out: Path, split_params: dict, feature_params: FeatureParams,
-                 progress=None, previous: dict | None = None) -> dict:
+                 progress=None, previous: dict | None = None, held_back: set[str] | None = None) -> dict:
     """Write the Hive-partitioned dataset `out/subset=S/split=P/take=<id>.parquet` (one file per take, linked
     from its features file, so adding a take writes one file plus the manifest) and return its manifest.
 
-    `previous` is the manifest this one replaces: splits recorded there are kept (see `splits`).
+    `previous` is the manifest this one replaces: splits recorded there are kept (see `splits`). Takes in
+    `held_back` (failed QA gates) get their split like any other, so holding one back moves no other take,
+    but no shard file: the manifest lists them under `held_back`.
     """
     by_subset = _take_infos(features_root)
     seed = int(split_params.get("seed", 0))
-    recorded = {t: role for sub in ((previous or {}).get("splits") or {}).values() for role, ts in sub.items() for t in ts}
+    recorded = _recorded(previous)
+    held_back = held_back or set()
     manifest: dict = {"schema_version": SHARD_VERSION, "features": asdict(feature_params), "feature_dim": feature_params.dim,
                       "subsets": {}, "rigs": {}, "splits": {}, "pinned": [], "rows": {}, "files": {},
-                      "split_params": split_params}
+                      "held_back": {}, "split_params": split_params}
     for subset in sorted(by_subset):
         takes = by_subset[subset]
         manifest["subsets"][subset] = _subset_record(subset, takes, manifest["rigs"])
@@ -152,6 +163,9 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
                          float(split_params.get("test", 0.15)), pinned=pinned, recorded=recorded)
         for take, f, _ in takes:
             role = roles[take]
+            if take in held_back:
+                manifest["held_back"][take] = role
+                continue
             rows = pq.read_metadata(f).num_rows  # the footer only
             manifest["splits"].setdefault(subset, {}).setdefault(role, []).append(take)
             manifest["rows"].setdefault(subset, {}).setdefault(role, 0)
@@ -164,6 +178,8 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
             progress(subset)
     manifest["pinned"].sort()
     manifest["files"] = dict(sorted(manifest["files"].items()))
+    manifest["held_back"] = dict(sorted(manifest["held_back"].items()))
+    manifest["subsets"] = {s: r for s, r in manifest["subsets"].items() if s in manifest["splits"]}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     return manifest
 
@@ -173,7 +189,24 @@ def run_shards(params: dict, ctx) -> None:
     p = FeatureParams(**(params.get("features") or {}))
     committed = ctx.root / ctx.declared_outs[0] / MANIFEST
     previous = json.loads(committed.read_text(encoding="utf-8")) if committed.is_file() else None
-    manifest = build_shards(ctx.deps[0], ctx.outs[0], params.get("split") or {}, p, previous=previous)
+    held = _held_back(ctx.deps[0], ctx.deps[1]) if len(ctx.deps) > 1 else set()
+    manifest = build_shards(ctx.deps[0], ctx.outs[0], params.get("split") or {}, p, previous=previous, held_back=held)
     total = sum(sum(v.values()) for v in manifest["rows"].values())
-    ctx.log.info("shards: %d rows in %d files", total, len(manifest["files"]))
+    ctx.log.info("shards: %d rows in %d files; held back by QA: %s", total, len(manifest["files"]),
+                 ", ".join(manifest["held_back"]) or "none")
+
+
+def _held_back(features_root: Path, qa_folder: Path) -> set[str]:
+    """Takes whose QA verdict holds them back; ValueError for a featured take with no verdict."""
+    from .qa_stage import read_verdicts
+
+    verdicts = read_verdicts(qa_folder)["takes"]
+    held = set()
+    for takes in _take_infos(features_root).values():
+        for take, _, _ in takes:
+            if take not in verdicts:
+                raise ValueError(f"{qa_folder / 'verdicts.json'}: no QA verdict for take {take}; rerun qa")
+            if not verdicts[take]["passed"]:
+                held.add(take)
+    return held
 

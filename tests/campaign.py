@@ -45,6 +45,7 @@ def build(ws: Path, external: Path | None = None) -> Path:
     params["train"]["profile"] = "tiny"
     params["train"]["profiles"]["tiny"] = TINY
     params["evaluate"]["preview"] = False
+    params["qa"]["min_offset_z"] = None  # 8 s takes are too short for a confident sync check (z < 4): gate off, declared
     (ws / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     source = external or make_external(ws.parent / "external")
     proc = cli(ws, "add-take", "--solver", str(source / "solver.csv"), "--audio", str(source / "audio.wav"),

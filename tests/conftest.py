@@ -29,3 +29,11 @@ def shared() -> Path:
     if not SHARED.is_dir():
         pytest.skip(f"{SHARED} is absent")
     return SHARED
+
+
+@pytest.fixture(scope="session")
+def daily(tmp_path_factory) -> Path:
+    """A small real workspace run to the end: good and bad simulated takes (see tests/daily.py); do not change it."""
+    from tests.daily import build
+
+    return build(tmp_path_factory.mktemp("daily") / "ws")

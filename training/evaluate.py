@@ -190,10 +190,18 @@ def run(params: dict, ctx) -> None:
     out = ctx.outs[0]
     from .report import markdown, plots, preview
 
+    from dataset.qa_stage import read_verdicts
+
+    from .site import write
+
     report, kept = evaluate(shards, models)
+    qa_doc = read_verdicts(ctx.deps[3]) if len(ctx.deps) > 3 else None
+    if qa_doc:
+        report["qa"] = qa_doc["summary"]
     (out / "rmse.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     (out / "rmse.md").write_text(markdown(report), encoding="utf-8")
     plots(report, kept, models, out)
     if (params.get("evaluate") or {}).get("preview", True):
         preview(kept, report, aligned, out)
-    ctx.log.info("evaluated %d models", len(report["models"]))
+    write(out, report, read_manifest(shards), qa_doc)
+    ctx.log.info("evaluated %d models; report page %s", len(report["models"]), "reports/index.html")

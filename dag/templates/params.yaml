@@ -34,6 +34,13 @@ align:
   mouth_lead_s: 0.012       # mouth-opening rate leads speech-energy onsets by this much (see README)
   max_offset_s: 0.5         # largest residual A/V offset the mouth/energy check searches
   correct: true             # shift the audio by the residual when the check is confident
+qa:                         # gates: a take failing one is held back from the shards (a2f takes says why); null turns one off
+  min_offset_z: 4.0         # confidence (z) of the audio/mouth offset check; align corrects only at z >= 4 (45 s takes here: 4.1-7.1)
+  max_offset_s: 0.15        # largest offset that check may find beyond the recorded stamp (rig latencies here: under 0.1 s)
+  max_masked_fraction: 0.2  # frames the tracker lost for longer than align.max_gap_frames
+  max_dropped_fraction: 0.05  # camera frames dropped
+  max_drift_ppm: 250        # audio or video clock against nominal; a rig's take without its audio clock fails (drift unmeasured)
+  accept: {}                # TAKE: {gates: [GATE or all], reason: TEXT}: let a take through; written by `a2f qa accept`
 features:
   n_mfcc: 13                # 13 MFCCs + deltas + delta-deltas = the paper's 39
   deltas: 2

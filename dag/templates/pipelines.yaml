@@ -27,6 +27,12 @@ stages:
     deps: ["raw/${item}/", "imported/${item}/"]
     params: [align]
     outs: ["aligned/${item}/"]
+  qa:
+    desc: every aligned take against the QA gates (params qa.*); a take failing one is held back from the shards
+    call: dataset.qa_stage:run
+    deps: [aligned/]
+    params: [qa]
+    outs: [qa/]
   features:
     desc: MFCC + deltas per video frame beside the aligned targets, one take at a time
     call: dataset.shard:run_features
@@ -35,9 +41,9 @@ stages:
     params: [features]
     outs: ["features/${item}/"]
   shard:
-    desc: all takes as a Hive-partitioned Parquet dataset (subset=, split=) with manifest.json
+    desc: every take that passes QA as a Hive-partitioned Parquet dataset (subset=, split=) with manifest.json
     call: dataset.shard:run_shards
-    deps: [features/]
+    deps: [features/, qa/]
     params: [features, split]
     outs: [shards/]
   train:
@@ -51,6 +57,6 @@ stages:
   evaluate:
     desc: held-out RMSE per set and model in Table 1's shape (simulated and real speech apart), plots, loss curves and a preview video
     call: training.evaluate:run
-    deps: [models/, shards/, aligned/]
+    deps: [models/, shards/, aligned/, qa/]
     params: [evaluate]
     outs: [reports/]

@@ -28,17 +28,19 @@ def add_external(root, take: str, seed: int) -> None:
         "--subset", "X1", "--rig", "toy6", "--fps", "30", "--mouth", "jaw_drop", "--take", take, check=True)
 
 
+# 12 s takes are too short for a confident sync check (z < 4), so that gate is off here, as declared data
+SETS = ["--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none", "--set", "qa.min_offset_z=null"]
+
+
 @pytest.fixture(scope="module")
 def ws(tmp_path_factory):
     root = tmp_path_factory.mktemp("dataset") / "ws"
     a2f(root.parent, "init", str(root), check=True)
     add_external(root, "ext", 1)
-    a2f(root, "run", "shard", "-j", "2", "--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none",
-        check=True, timeout=600)
+    a2f(root, "run", "shard", "-j", "2", *SETS, check=True, timeout=600)
     return root
 
 
-SETS = ["--set", TAKES, "--set", "capture.take_seconds=12", "--set", "capture.video=none"]
 
 
 def test_every_take_becomes_rows_of_the_hive_dataset(ws):
