@@ -8,6 +8,10 @@ JOBS ?= 2
 .PHONY: demo test bench setup clean-workspace
 
 $(STAMP): pyproject.toml
+	@# the report's browser test drives Debian's Chromium (no browser download); skipped with its reason where absent
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	  (apt-get install -y -qq chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium >/dev/null)) ; } || \
+	  echo "note: chromium not installed (needs root and apt-get): the report's browser test will be skipped"
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q torch==2.13.0
 	$(PY) -m pip install -q -e '.[dev,ray]'

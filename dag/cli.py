@@ -138,13 +138,17 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.")
+    parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.",
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog="exit codes: 0 done; 1 a stage failed; 2 bad input or usage (nothing ran); 3 the workspace is "
+                            "held by another run;\n  130 interrupted (previous outputs kept)\n"
+                            "example:\n  a2f init studio && a2f -C studio run -j 2 && a2f -C studio takes")
     parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
     parser.add_argument("--version", action="version", version=f"a2f {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("init", help="write a new workspace")
-    p.add_argument("dir")
+    p.add_argument("dir", help="the workspace folder to write (created if missing)")
     p.add_argument("--force", action="store_true", help="overwrite an existing pipelines.yaml")
     p.add_argument("--no-simulator", action="store_true", help="no simulated capture: bring your own takes (add-take)")
     p.set_defaults(func=cmd_init)
@@ -175,23 +179,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("dag", help="print the stage graph")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--mermaid", action="store_true")
-    g.add_argument("--dot", action="store_true")
+    g.add_argument("--mermaid", action="store_true", help="as a Mermaid flowchart (renders on GitHub)")
+    g.add_argument("--dot", action="store_true", help="as Graphviz dot")
     p.set_defaults(func=cmd_dag)
 
     p = sub.add_parser("params", help="print resolved params")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param, as run --set does")
     p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("simulate", help="synthetic performer: write simulated session folders")
-    p.add_argument("out")
-    p.add_argument("--subsets", default="F1,F2,F3,F4,M1,M2")
+    p.add_argument("out", help="folder to write SUBSET/sim-NNN session folders into (e.g. WORKSPACE/raw)")
+    p.add_argument("--subsets", default="F1,F2,F3,F4,M1,M2", help="comma-separated subsets to simulate")
     p.add_argument("--minutes", type=float, default=1.0, help="minutes of session per subset")
-    p.add_argument("--take-seconds", type=float, default=60.0)
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--take-seconds", type=float, default=60.0, help="length of each take")
+    p.add_argument("--seed", type=int, default=1, help="performer, scripts and rig faults follow from it")
     p.add_argument("--video", choices=["none", "rgbd"], default="rgbd", help="rgbd: record RGB-D through depthai; none: audio and solver only")
     p.add_argument("--no-faults", action="store_true", help="a perfect rig: no offset, drift, drops or dropouts")
-    p.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1, help="takes written at once (default: CPUs)")
     p.set_defaults(func=_plugin("capture.cli", "cmd_simulate"))
 
     p = sub.add_parser("capture", help="record a take from a camera, or replay a recorded fixture")
@@ -210,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift, names + matrix...) with its audio as a take")
     p.add_argument("--solver", required=True, metavar="FILE", help="CSV (Faceshift-style, Live Link Face, or rig names as header), .npy or .npz")
-    p.add_argument("--audio", required=True, metavar="FILE.wav")
+    p.add_argument("--audio", required=True, metavar="FILE.wav", help="the take's audio (any rate; resampled to 44.1 kHz by align)")
     p.add_argument("--subset", required=True, help="data set (declared in the catalog, or registered now)")
     p.add_argument("--take", help="take name (default: from the solver file name)")
     p.add_argument("--actor", help="whose face (default: the subset's actor, or the subset's name for a new subset)")
@@ -229,10 +233,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(a workspace, or a folder holding rmse.json) or git revisions of the workspace "
                                    "(reports/rmse.json committed there); NEW defaults to the workspace. "
                                    "Example: a2f metrics diff ../yesterday --changed")
-    p.add_argument("action", choices=["show", "diff"])
+    p.add_argument("action", choices=["show", "diff"], help="show one run's figures, or diff two runs")
     p.add_argument("old", nargs="?", metavar="OLD", help="show: the run to show; diff: the run to compare with")
     p.add_argument("new", nargs="?", metavar="NEW", help="diff: the newer run (default: this workspace)")
-    p.add_argument("--format", choices=["table", "md", "json"], default="table")
+    p.add_argument("--format", choices=["table", "md", "json"], default="table", help="output format (default: table)")
     p.add_argument("--changed", action="store_true", help="diff: only rows whose value changed")
     p.set_defaults(func=_plugin("training.metrics", "cmd_metrics"))
 
@@ -243,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Example: a2f takes --subset M1 --format csv > m1.csv")
     p.add_argument("--subset", help="only this subset's takes")
     p.add_argument("--held-back", action="store_true", help="only takes a QA gate keeps out of the shards")
-    p.add_argument("--format", choices=["table", "json", "csv"], default="table")
+    p.add_argument("--format", choices=["table", "json", "csv"], default="table", help="output format (default: table)")
     p.set_defaults(func=_plugin("dataset.takes", "cmd_takes"))
 
     p = sub.add_parser("show", help="everything known about one take (session, reports, QA, shard, models)",
@@ -251,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "reports, the QA verdict, its shard file and rows, the models trained on it and each "
                                    "stage's state; paths relative to the workspace. Example: a2f show M1/sim-003")
     p.add_argument("take", metavar="TAKE", help="SUBSET/TAKE, as `a2f takes` lists it")
-    p.add_argument("--format", choices=["yaml", "json"], default="yaml")
+    p.add_argument("--format", choices=["yaml", "json"], default="yaml", help="output format (default: yaml)")
     p.set_defaults(func=_plugin("dataset.take_show", "cmd_show"))
 
     p = sub.add_parser("qa", help="let a take through failed QA gates (accept) or undo that (revoke)",
@@ -259,8 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "that these takes may pass the named gates (default: those they fail now); the next "
                                    "`a2f run` reruns qa and shard only. a2f qa revoke TAKE...: apply the gates again. "
                                    "Example: a2f qa accept F2/t07 --gate max_offset_s --reason 'offset checked by ear'")
-    p.add_argument("action", choices=["accept", "revoke"])
-    p.add_argument("takes", nargs="+", metavar="TAKE")
+    p.add_argument("action", choices=["accept", "revoke"], help="accept: let takes through; revoke: undo that")
+    p.add_argument("takes", nargs="+", metavar="TAKE", help="SUBSET/TAKE, as `a2f takes` lists it")
     p.add_argument("--gate", action="append", help="a gate to let through (repeatable; all: every gate)")
     p.add_argument("--reason", help="why (required for accept; recorded with your user name and the date)")
     p.set_defaults(func=_plugin("dataset.qa_accept", "cmd_qa"))
@@ -284,45 +288,85 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_plugin("dataset.attach", "cmd_attach_solver"))
 
     p = sub.add_parser("train", help="train one network on the workspace's shards (resumable)")
-    p.add_argument("--model", choices=["bilstm_attn", "lstm"], default="bilstm_attn")
-    p.add_argument("--hidden", type=int, default=256)
-    p.add_argument("--subsets", default="F1,F2,F3,F4")
+    p.add_argument("--model", choices=["bilstm_attn", "lstm"], default="bilstm_attn", help="network kind (default: the paper's)")
+    p.add_argument("--hidden", type=int, default=256, help="LSTM width per direction (the paper: 128, 256, 512)")
+    p.add_argument("--subsets", default="F1,F2,F3,F4", help="comma-separated subsets of one actor to train on")
     p.add_argument("--profile", help="training profile in params.yaml (default: train.profile)")
     p.add_argument("--shards", help="shard dataset (default: WORKSPACE/shards)")
     p.add_argument("--out", help="checkpoint folder (default: models/<actor>/<model>_<hidden>)")
-    p.add_argument("--epochs", type=int)
-    p.add_argument("--lr", type=float)
-    p.add_argument("--threads", type=int)
-    p.add_argument("--seed", type=int)
+    p.add_argument("--epochs", type=int, help="override the profile's epochs")
+    p.add_argument("--lr", type=float, help="override the profile's Adam learning rate")
+    p.add_argument("--threads", type=int, help="torch CPU threads")
+    p.add_argument("--seed", type=int, help="override the profile's seed")
     p.add_argument("--max-runs", type=int, help="runs per epoch (0: all)")
     p.set_defaults(func=_plugin("training.cli", "cmd_train"))
 
     p = sub.add_parser("infer", help="animate from audio alone with a trained checkpoint")
-    p.add_argument("audio", metavar="AUDIO")
-    p.add_argument("--checkpoint", required=True, metavar="CKPT")
-    p.add_argument("-o", required=True, metavar="OUT")
+    p.add_argument("audio", metavar="AUDIO", help="a WAV file of speech")
+    p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained model (models/ACTOR/MODEL/best.pt)")
+    p.add_argument("-o", required=True, metavar="OUT", help="the animation file to write")
     p.add_argument("--format", choices=["faceshift", "livelink", "csv", "json"], default="faceshift",
                    help="faceshift: Faceshift-style CSV with the rig's names (0-100); livelink: Live Link Face CSV (ARKit rigs); "
                         "csv: the rig's names as header, its own scale; json")
     p.add_argument("--stream", action="store_true", help="chunks in, frames out, as live audio would arrive")
-    p.add_argument("--chunk-ms", type=float, default=100.0)
+    p.add_argument("--chunk-ms", type=float, default=100.0, help="--stream: audio per chunk")
     p.set_defaults(func=_plugin("training.infer", "cmd_infer"))
 
     p = sub.add_parser("export", help="export a bilstm_attn checkpoint to ONNX (checked with onnxruntime)")
-    p.add_argument("--checkpoint", required=True, metavar="CKPT")
-    p.add_argument("-o", required=True, metavar="OUT.onnx")
+    p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained bilstm_attn checkpoint")
+    p.add_argument("-o", required=True, metavar="OUT.onnx", help="the ONNX file to write")
     p.set_defaults(func=_plugin("training.export", "cmd_export"))
 
     p = sub.add_parser("preview", help="render a take as video: RGB, depth, curves, audio")
-    p.add_argument("take", metavar="TAKE_DIR")
-    p.add_argument("-o", required=True, metavar="OUT.mp4")
+    p.add_argument("take", metavar="TAKE_DIR", help="a session folder (raw/SUBSET/TAKE) or an aligned take")
+    p.add_argument("-o", required=True, metavar="OUT.mp4", help="the video to write")
     p.set_defaults(func=_plugin("capture.cli", "cmd_preview"))
+    _examples(sub)
     return parser
+
+
+EXAMPLES = {  # one per command, shown at the end of its --help
+    "init": "a2f init studio && cd studio && a2f run -j 2",
+    "run": "a2f run -j 2                 # everything stale, two CPUs\n  a2f run align@M1/t07 --single  # one item",
+    "status": "a2f status shard             # what would rerun up to the shards, and why",
+    "dag": "a2f dag --mermaid > pipeline.mmd",
+    "params": "a2f params --set align.max_gap_frames=5",
+    "simulate": "a2f simulate raw --subsets F1,M1 --minutes 2 --video none",
+    "capture": "a2f capture --replay fixtures/F1/sim-000 --out raw/F1/sim-000",
+    "add-take": "a2f add-take --solver take07.csv --audio take07.wav --subset M1 --take t07",
+    "metrics": "a2f metrics diff HEAD~1 --changed",
+    "takes": "a2f takes --subset M1 --format csv > m1.csv",
+    "show": "a2f show M1/sim-003",
+    "qa": "a2f qa accept F2/t07 --gate max_offset_s --reason 'offset checked by ear'",
+    "push": "a2f push --remote team --only shards",
+    "attach-solver": "a2f attach-solver raw/M2/t1 solver_export.csv --clock video",
+    "train": "a2f train --subsets M1,M2 --hidden 256 --profile paper",
+    "infer": "a2f infer speech.wav --checkpoint models/M/bilstm_attn_256/best.pt -o speech.csv",
+    "export": "a2f export --checkpoint models/M/bilstm_attn_256/best.pt -o m256.onnx",
+    "preview": "a2f preview raw/F1/sim-000 -o f1.mp4",
+}
+
+
+def _examples(sub) -> None:
+    import textwrap
+
+    for name, parser in sub.choices.items():
+        parser.formatter_class = argparse.RawDescriptionHelpFormatter
+        if parser.description:
+            parser.description = textwrap.fill(parser.description, 100)
+        parser.epilog = f"example:\n  {EXAMPLES[name]}"
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `a2f` console script."""
     parser = build_parser()
+    if "_ARGCOMPLETE" in os.environ:  # shell completion (pip install argcomplete; see README)
+        try:
+            import argcomplete
+
+            argcomplete.autocomplete(parser)
+        except ImportError:
+            pass
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -41,6 +41,33 @@ def _write_mirror(root: Path, st: os.stat_result, doc: dict) -> None:
         pass  # only a cache: the YAML stays the record
 
 
+def _share_code_files(doc: dict) -> set[int]:
+    """Make entries with the same code version share one `code.files` mapping; the ids of those shared.
+
+    The lock's only YAML anchors are these, whatever objects happened to be shared in memory, so the same
+    entries give the same bytes however they were loaded (from the YAML or from its JSON mirror).
+    """
+    seen: dict[str, dict] = {}
+    for body in doc["stages"].values():
+        for entry in (body.get("items") or {"": body}).values() if isinstance(body, dict) else ():
+            code = entry.get("code") if isinstance(entry, dict) else None
+            if isinstance(code, dict) and isinstance(code.get("files"), dict) and isinstance(code.get("hash"), str):
+                first = seen.setdefault(code["hash"], code["files"])
+                if first == code["files"]:
+                    code["files"] = first
+    return {id(files) for files in seen.values()}
+
+
+def _dumper(shared: set[int]):
+    base = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+    class Dumper(base):  # type: ignore[misc, valid-type]
+        def ignore_aliases(self, data):
+            return id(data) not in shared
+
+    return Dumper
+
+
 class Lockfile:
     """Entries keyed by stage, then by item key ('' for a stage without foreach)."""
 
@@ -100,8 +127,7 @@ class Lockfile:
 
     def save(self, order: list[str]) -> None:
         """Write the lock atomically (temp file, fsync, rename)."""
-        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
         doc = self.to_doc(order)
-        text = yaml.dump(doc, Dumper=dumper, sort_keys=False, default_flow_style=False, width=200)
+        text = yaml.dump(doc, Dumper=_dumper(_share_code_files(doc)), sort_keys=False, default_flow_style=False, width=200)
         atomic_write_bytes(self.path, text.encode("utf-8"), fsync=True)
         _write_mirror(self.root, self.path.stat(), doc)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -40,7 +41,8 @@ class Console:
 
     def __init__(self, stream: TextIO | None = None, quiet: bool = False) -> None:
         self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
+        self.tty = self.stream.isatty() and os.environ.get("TERM") != "dumb"  # else: one line per event, no redraws
+        self.color = self.tty and not os.environ.get("NO_COLOR")  # https://no-color.org
         self.quiet = quiet
         self.stats: dict[str, StageStats] = {}
         self._lock = threading.Lock()
@@ -113,7 +115,7 @@ class Console:
             elapsed = time.monotonic() - (st.start or time.monotonic())
             rate = done / elapsed if elapsed > 0 else 0.0
             eta = (todo - done) / rate if rate > 0 else 0.0
-            status = "done" if ok else f"FAILED: {error}" + (f" (log: {log})" if log else "")
+            status = self._paint("done", "32") if ok else self._paint(f"FAILED: {error}", "31") + (f" (log: {log})" if log else "")
             self._write(f"  [{done}/{todo}] {item_id} {status} in {fmt_seconds(took)}"
                         + (f" | {rate:.2f} items/s, ETA {fmt_seconds(eta)}" if ok and todo - done > 0 else ""))
             self._draw()
@@ -123,6 +125,9 @@ class Console:
         with self._lock:
             st = self.stats.setdefault(name, StageStats(name))
             st.end = time.monotonic()
+
+    def _paint(self, text: str, code: str) -> str:
+        return f"\033[{code}m{text}\033[0m" if self.color else text
 
     def _item_text(self, item_id: str, info: dict[str, Any]) -> str:
         text = item_id

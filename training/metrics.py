@@ -18,13 +18,21 @@ class MetricsError(InputError):
 
 
 def flatten(report: dict) -> dict[tuple[str, str, str], float]:
-    """{(table, model, set): RMSE} from an rmse.json (its `models` and `real` tables, full model names)."""
+    """{(table, model, set): value} from an rmse.json: RMSE of its `models` and `real` tables (full model names)
+    and the counts of its QA summary."""
     out: dict[tuple[str, str, str], float] = {}
     for table, key in TABLES:
         for model, sets in (report.get(key) or {}).items():
             for name, value in (sets or {}).items():
                 if isinstance(value, (int, float)) and not isinstance(value, bool):
                     out[(table, str(model), str(name))] = float(value)
+    qa = report.get("qa") or {}
+    if qa:  # the QA summary: how many takes there were, passed, were held back (and by which gate)
+        out[("qa", "-", "takes")] = int(qa.get("takes", 0))
+        out[("qa", "-", "passed")] = int(qa.get("passed", 0))
+        out[("qa", "-", "held back")] = len(qa.get("held_back") or [])
+        for gate, n in (qa.get("held_back_by_gate") or {}).items():
+            out[("qa", str(gate), "held back")] = int(n)
     return out
 
 
@@ -60,6 +68,8 @@ def diff(old: dict, new: dict) -> list[dict]:
 
 
 def _fmt(v: float | None, sign: bool = False) -> str:
+    if isinstance(v, int):  # a count (the QA summary)
+        return f"{v:+d}" if sign else str(v)
     return "-" if v is None else (f"{v:+.4f}" if sign else f"{v:.4f}")
 
 

@@ -190,13 +190,22 @@ def run(params: dict[str, Any], ctx) -> None:
     """Pipeline stage: train one model for one actor on the shards."""
     settings = profile(params, parse_item(ctx.item)[0])
 
+    from .tensorboard import Board
+
+    board = Board(ctx.root / "logs" / "tensorboard" / ctx.item, log=ctx.log.info)
+
     def progress(event: dict) -> None:
+        if event.get("epoch_end"):
+            board.epoch(event)
         ctx.progress(event["epoch"] - 1 + event["step"] / max(event["steps"], 1), event["epochs"], "epochs")
 
     import shutil
 
     workdir = ctx.root / ".a2f" / "resume" / "train" / ctx.item  # survives a kill; the out folder does not
-    summary = fit_item(ctx.item, ctx.deps[0], ctx.outs[0], settings, log=ctx.log.info, progress=progress,
-                       workdir=workdir)
+    try:
+        summary = fit_item(ctx.item, ctx.deps[0], ctx.outs[0], settings, log=ctx.log.info, progress=progress,
+                           workdir=workdir)
+    finally:
+        board.close()
     shutil.rmtree(workdir, ignore_errors=True)
     ctx.log.info("trained %s: %s", ctx.item, summary)

@@ -211,6 +211,10 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             if improved:
                 ckpt.save(out / "best.pt", record)
         rate = n_windows / max(time.monotonic() - t0, 1e-9)
+        if progress and rank == 0:
+            progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": total_steps, "steps": max(total_steps, 1),
+                      "epoch_end": True, "train_loss": state["history"]["train"][-1],
+                      "val_rmse": float(val) if val_takes else None, "lr": opt.param_groups[0]["lr"], "windows_per_s": rate})
         log(f"epoch {epoch + 1}/{cfg.epochs}: train loss {state['history']['train'][-1]:.5f}, val RMSE {val:.4f}"
             f"{' (best)' if improved else ''}, {rate:.0f} windows/s")
         epochs_run += 1

@@ -57,3 +57,22 @@ def test_unknown_source_is_one_line(tmp_path):
 def test_version(tmp_path):
     proc = a2f(tmp_path, "--version")
     assert proc.returncode == 0 and proc.stdout.startswith("a2f ")
+
+
+def test_diff_across_two_runs_with_a_changed_param(daily, tmp_path):
+    from tests.daily import LOST, copy
+
+    ws = copy(daily, tmp_path / "ws")
+    text = (ws / "params.yaml").read_text()
+    (ws / "params.yaml").write_text(text.replace("max_masked_fraction: 0.2", "max_masked_fraction: 0.5"))
+    a2f(ws, "run", "-j", "2", check=True, timeout=900)  # the take with 40 % tracker loss now trains
+    assert LOST in a2f(ws, "show", LOST, check=True).stdout
+    rows = json.loads(a2f(ws, "metrics", "diff", str(daily), "--format", "json", check=True).stdout)
+    qa = {(r["model"], r["set"]): (r["old"], r["new"], r["delta"]) for r in rows if r["table"] == "qa"}
+    assert qa[("-", "passed")] == (6, 7, 1) and qa[("-", "held back")] == (2, 1, -1)
+    assert qa[("max_masked_fraction", "held back")] == (1, None, None)
+    rmse = [r for r in rows if r["table"] == "simulated"]
+    assert rmse and all(r["old"] is not None and r["new"] is not None for r in rmse)
+    assert any(r["delta"] != 0 for r in rmse if r["model"] != "mean_pose" or r["set"] == "F1")  # F1 trained on more
+    table = a2f(ws, "metrics", "diff", str(daily), "--changed", check=True).stdout
+    assert ["qa", "-", "passed", "6", "7", "+1"] in [line.split() for line in table.splitlines()]
