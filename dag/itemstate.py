@@ -7,17 +7,18 @@ Nothing is rehashed: a file whose stat no longer matches the hash cache counts a
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import xxhash
+
 from . import failures
 from .codever import code_hash
-from .hashing import HashCache, PathHash
+from .hashing import HashCache, _walk
 from .lockfile import Lockfile
 from .spec import Item, Pipeline, expand
-
-UNHASHED = "changed-since-hashed"
 
 
 @dataclass(frozen=True)
@@ -28,17 +29,54 @@ class ItemState:
     why: str = ""
 
 
-class _PeekCache(HashCache):
-    """Hashes from the cache only: a file whose stat changed is never read, its hash is a marker."""
+class _Peek(HashCache):
+    """Whether a dep or out still is what an entry recorded, from stats alone (no file is read).
 
-    def file_hash(self, rel: str, st: os.stat_result) -> str:
-        entry = self._entries.get(rel)
-        if entry is not None and entry[:3] == [st.st_size, st.st_mtime_ns, st.st_ino]:
-            return entry[3]
-        return f"{UNHASHED}:{rel}"
+    With every file's stat matching its hash-cache entry, the recorded hash is compared exactly. Otherwise (files
+    hashed within the racy window at commit are not cached, a copied workspace has new inodes) the path counts
+    as unchanged when its file count and size are as recorded and no file is newer than the entry's run.
+    """
+
+    def unchanged(self, rel: str, recorded: dict, since_ns: int) -> bool | None:
+        """True/False, or None when the path is missing."""
+        full = self.root / rel.rstrip("/")
+        try:
+            st = full.stat()
+        except OSError:
+            return None
+        files = list(_walk(full, rel.rstrip("/"), self.root)) if os.path.isdir(full) else [(rel.rstrip("/"), st)]
+        if len(files) != int(recorded.get("nfiles", 1) if os.path.isdir(full) else 1) or \
+                sum(f.st_size for _, f in files) != int(recorded.get("size", -1)):
+            return False
+        digests = []
+        for sub, fst in files:
+            entry = self._entries.get(sub)
+            cached = entry is not None and entry[:3] == [fst.st_size, fst.st_mtime_ns, fst.st_ino]
+            digests.append((sub, entry[3] if cached else None, fst.st_mtime_ns))
+        if all(d is not None for _, d, _ in digests):  # every file's hash known: the exact answer
+            if os.path.isdir(full):
+                return _folder_hash(rel, [(sub, d) for sub, d, _ in digests]) == recorded.get("hash")
+            return digests[0][1] == recorded.get("hash")
+        return all(mtime <= since_ns for _, _, mtime in digests)  # nothing written since the entry's run
 
     def save(self) -> None:  # never writes
         return
+
+
+def _folder_hash(rel: str, digests: list[tuple[str, str]]) -> str:
+    listing = xxhash.xxh3_128()
+    base = rel.rstrip("/")
+    for sub, digest in digests:
+        listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
+    return listing.hexdigest()
+
+
+def _since_ns(entry: dict) -> int:
+    """The entry's finish time (local, whole seconds) plus a second, in ns; 0 when unknown."""
+    try:
+        return int((time.mktime(time.strptime(str(entry.get("finished")), "%Y-%m-%dT%H:%M:%S")) + 1) * 1e9)
+    except (ValueError, OverflowError):
+        return 0
 
 
 def per_item_stages(pipeline: Pipeline) -> list[str]:
@@ -54,9 +92,9 @@ class States:
         self.root, self.pipeline = root, pipeline
         self.lock = Lockfile(root)
         self.failed = failures.load(root)
-        self.cache = _PeekCache(root)
+        self.cache = _Peek(root)
         self._code: dict[str, str | None] = {}
-        self.produced: dict[str, str] = {}
+        self.produced: dict[str, str] = {}  # out path -> hash its producing item recorded
         for items in self.lock.stages.values():
             for entry in items.values():
                 for out in entry.get("outs") or []:
@@ -79,9 +117,6 @@ class States:
                 out[key] = ItemState("stale", "; ".join(why)) if why else ItemState("done")
         return out
 
-    def _hash(self, rel: str) -> PathHash:
-        return PathHash(rel, self.produced[rel]) if rel in self.produced and (self.root / rel).exists() else self.cache.hash_path(rel)
-
     def _reasons(self, item: Item, entry: dict[str, Any]) -> list[str]:
         why = []
         if entry.get("definition") != item.definition_hash():
@@ -96,19 +131,24 @@ class States:
             value = _param(self.pipeline.params, key)
             if old.get(key, _ABSENT) != value:
                 why.append(f"param {key} changed")
-        recorded = {d.get("path"): d.get("hash") for d in entry.get("deps") or []}
+        since = _since_ns(entry)
+        deps = {d.get("path"): d for d in entry.get("deps") or [] if isinstance(d, dict)}
         for dep in item.deps:
-            now = self._hash(dep)
-            if now.hash is None:
+            rec = deps.get(dep) or {}
+            if dep in self.produced:  # an upstream item's out: its lock entry says what it is now
+                same = self.produced[dep] == rec.get("hash") if (self.root / dep.rstrip("/")).exists() else None
+            else:
+                same = self.cache.unchanged(dep, rec, since)
+            if same is None:
                 why.append(f"dep {dep} missing")
-            elif recorded.get(dep) != now.hash:
+            elif not same:
                 why.append(f"dep {dep} changed")
-        outs = {o.get("path"): o.get("hash") for o in entry.get("outs") or []}
+        outs = {o.get("path"): o for o in entry.get("outs") or [] if isinstance(o, dict)}
         for out in item.outs:
-            now = self.cache.hash_path(out)
-            if now.hash is None:
+            same = self.cache.unchanged(out, outs.get(out) or {}, since)
+            if same is None:
                 why.append(f"out {out} missing")
-            elif outs.get(out) != now.hash:
+            elif not same:
                 why.append(f"out {out} modified")
         return why
 

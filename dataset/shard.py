@@ -131,11 +131,9 @@ def _sha(f: Path) -> str:
 
 
 def _recorded(previous: dict | None) -> dict[str, str]:
-    """Split of every take a previous manifest placed, held-back takes included."""
+    """Split of every take a previous manifest placed."""
     prev = previous or {}
-    recorded = {t: role for sub in (prev.get("splits") or {}).values() for role, ts in sub.items() for t in ts}
-    recorded.update(prev.get("held_back") or {})
-    return recorded
+    return {t: role for sub in (prev.get("splits") or {}).values() for role, ts in sub.items() for t in ts}
 
 
 def build_shards(features_root: Path, out: Path, split_params: dict, feature_params: FeatureParams,
@@ -144,8 +142,9 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     from its features file, so adding a take writes one file plus the manifest) and return its manifest.
 
     `previous` is the manifest this one replaces: splits recorded there are kept (see `splits`). Takes in
-    `held_back` (failed QA gates) get their split like any other, so holding one back moves no other take,
-    but no shard file: the manifest lists them under `held_back`.
+    `held_back` (failed QA gates) are drawn a split like any other, so holding one back moves no other take,
+    but get no file and no mention: the manifest is what training reads, and a held-back take changes none of it
+    (qa/verdicts.json says why it is out).
     """
     by_subset = _take_infos(features_root)
     seed = int(split_params.get("seed", 0))
@@ -153,19 +152,19 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     held_back = held_back or set()
     manifest: dict = {"schema_version": SHARD_VERSION, "features": asdict(feature_params), "feature_dim": feature_params.dim,
                       "subsets": {}, "rigs": {}, "splits": {}, "pinned": [], "rows": {}, "files": {},
-                      "held_back": {}, "split_params": split_params}
+                      "split_params": split_params}
     for subset in sorted(by_subset):
         takes = by_subset[subset]
-        manifest["subsets"][subset] = _subset_record(subset, takes, manifest["rigs"])
         pinned = {t: info["split"] for t, _, info in takes if info["split"]}
-        manifest["pinned"] += sorted(pinned)
         roles = S.assign([t for t, _, _ in takes], seed, float(split_params.get("validation", 0.15)),
                          float(split_params.get("test", 0.15)), pinned=pinned, recorded=recorded)
+        takes = [t for t in takes if t[0] not in held_back]
+        if not takes:
+            continue
+        manifest["subsets"][subset] = _subset_record(subset, takes, manifest["rigs"])
+        manifest["pinned"] += sorted(t for t in pinned if t not in held_back)
         for take, f, _ in takes:
             role = roles[take]
-            if take in held_back:
-                manifest["held_back"][take] = role
-                continue
             rows = pq.read_metadata(f).num_rows  # the footer only
             manifest["splits"].setdefault(subset, {}).setdefault(role, []).append(take)
             manifest["rows"].setdefault(subset, {}).setdefault(role, 0)
@@ -178,8 +177,6 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
             progress(subset)
     manifest["pinned"].sort()
     manifest["files"] = dict(sorted(manifest["files"].items()))
-    manifest["held_back"] = dict(sorted(manifest["held_back"].items()))
-    manifest["subsets"] = {s: r for s, r in manifest["subsets"].items() if s in manifest["splits"]}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     return manifest
 
@@ -193,7 +190,7 @@ def run_shards(params: dict, ctx) -> None:
     manifest = build_shards(ctx.deps[0], ctx.outs[0], params.get("split") or {}, p, previous=previous, held_back=held)
     total = sum(sum(v.values()) for v in manifest["rows"].values())
     ctx.log.info("shards: %d rows in %d files; held back by QA: %s", total, len(manifest["files"]),
-                 ", ".join(manifest["held_back"]) or "none")
+                 ", ".join(sorted(held)) or "none")
 
 
 def _held_back(features_root: Path, qa_folder: Path) -> set[str]:

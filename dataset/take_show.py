@@ -30,8 +30,6 @@ def _shard(root: Path, take: str) -> dict[str, Any] | None:
     for rel, entry in (manifest.get("files") or {}).items():
         if isinstance(entry, dict) and entry.get("take") == take:
             return {"file": f"shards/{rel}", **{k: entry[k] for k in ("split", "rows", "bytes", "sha256") if k in entry}}
-    if take in (manifest.get("held_back") or {}):
-        return {"held_back": True, "split": manifest["held_back"][take]}
     return None
 
 
@@ -53,7 +51,7 @@ def record(root: Path, take: str) -> dict[str, Any]:
         body = _json(root / rel)
         doc[key] = {"file": rel, **body} if body is not None else None
     doc["qa"] = ((_json(root / "qa" / VERDICTS) or {}).get("takes") or {}).get(take)
-    doc["shard"] = _shard(root, take)
+    doc["shard"] = _shard(root, take) or ({"held_back": True} if doc["qa"] and not doc["qa"]["passed"] else None)
     doc["models"] = _models(root, take)
     doc["stages"] = {n: (None if s is None else {"state": s.state, **({"why": s.why} if s.why else {})}) for n, s in stages.items()}
     return doc

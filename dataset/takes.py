@@ -26,9 +26,7 @@ def _json(path: Path) -> dict | None:
 
 def _splits(root: Path) -> dict[str, str]:
     manifest = _json(root / "shards" / "_manifest.json") or {}
-    out = {f.get("take"): f.get("split") for f in (manifest.get("files") or {}).values() if isinstance(f, dict)}
-    out.update(manifest.get("held_back") or {})
-    return out
+    return {f.get("take"): f.get("split") for f in (manifest.get("files") or {}).values() if isinstance(f, dict)}
 
 
 def _qa_text(v: dict | None) -> str:

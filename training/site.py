@@ -202,7 +202,6 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
     """The whole page as one string (images, styles and the sorting script inline)."""
     verdicts = (qa_doc or {}).get("takes") or {}
     splits = {f["take"]: f["split"] for f in (manifest.get("files") or {}).values()}
-    splits.update(manifest.get("held_back") or {})
     sections = [
         ("overview", "Dataset", overview(manifest, verdicts)),
         ("qa", "Takes and QA gates", (qa_table(verdicts, splits) + '<p class="note">Click a column to sort; a red cell failed '

@@ -30,8 +30,7 @@ def test_a_300ms_shift_without_clock_data_is_held_back(daily):
     assert not v["passed"] and {f["gate"] for f in v["failed"]} == {"max_offset_s", "max_drift_ppm"}
     assert 200 < 1000 * v["measures"]["offset_s"] < 320  # the check finds the shift; the gate refuses to trust it
     assert SHIFTED not in _sharded(daily)
-    manifest = json.loads((daily / "shards" / MANIFEST).read_text())
-    assert SHIFTED in manifest["held_back"] and SHIFTED not in str(manifest["splits"])
+    assert SHIFTED not in (daily / "shards" / MANIFEST).read_text()  # training reads nothing of a held-back take
     log = (daily / "logs" / "qa.log").read_text()
     assert f"qa {SHIFTED}: held back: audio +" in log and "audio_clock.csv) is missing" in log
 
@@ -85,6 +84,18 @@ def test_changing_a_gate_that_moves_no_take_retrains_nothing(daily, tmp_path):
     assert table["qa"][2] == table["shard"][2] == "1"
     assert table["train"][2] == "0"  # shards identical: no model retrains
     assert table["evaluate"][2] == "1"  # the report shows the gates
+
+
+def test_a_new_take_that_is_held_back_retrains_nothing(daily, tmp_path):
+    from tests.daily import tracker_loss
+
+    ws = copy(daily, tmp_path / "ws")
+    tracker_loss(ws / "raw", "M1/sim-001", "loss50", fraction=0.5, seed=1)
+    run = a2f(ws, "run", check=True, timeout=600).stderr
+    table = {line.split()[0]: line.split() for line in run.splitlines() if len(line.split()) > 5 and line.split()[1].isdigit()}
+    assert table["import"][2] == table["align"][2] == table["features"][2] == "1"  # only the new take is ingested
+    assert table["shard"][2] == "1" and table["train"][2] == "0"  # its shards are byte-identical: no model retrains
+    assert "  qa: warning: qa M1/loss50: held back: " in run  # said in the run's output
 
 
 def test_qa_commands_refuse_bad_input_in_one_line(daily, tmp_path):
