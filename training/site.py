@@ -22,7 +22,7 @@ min-width:120px}.card b{display:block;font-size:22px}.card.bad b{color:#b3261e}
 table{border-collapse:collapse;margin:6px 0;font-variant-numeric:tabular-nums}td:first-child{white-space:nowrap}th,td{padding:3px 9px;border-bottom:1px solid #e3e6ea;
 text-align:right}th:first-child,td:first-child{text-align:left}th{background:#f0f2f5;position:sticky;top:34px}
 table.sortable th{cursor:pointer}table.sortable th:hover{background:#dde3ea}tr.held td:first-child{border-left:4px solid #b3261e}
-td.fail{background:#fbe0de;color:#8c1d18;font-weight:600}td.ok{color:#1e6b34}td.acc{background:#fff4d6}.best{font-weight:700;color:#1e6b34}
+td.verdict{text-align:left}td.fail{background:#fbe0de;color:#8c1d18;font-weight:600}td.ok{color:#1e6b34}td.acc{background:#fff4d6}.best{font-weight:700;color:#1e6b34}
 img{max-width:100%;height:auto}.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(420px,1fr));gap:10px}
 small,.note{color:#5b6573}video{max-width:100%;background:#000}details{margin:6px 0}
 """
@@ -93,7 +93,7 @@ def _cell(value: Any, fmt: str, gate: str | None, failed: dict[str, dict]) -> st
 def qa_table(verdicts: dict, splits: dict[str, str]) -> str:
     """Every take's QA measures, failed gates highlighted (reason on hover), sortable by any column."""
     head = ("<tr><th>take</th><th>split</th><th>s</th><th>masked %</th><th>dropped %</th><th>offset ms</th><th>z</th>"
-            "<th>drift ppm</th><th>verdict</th></tr>")
+            "<th>drift ppm</th><th style=\"text-align:left\">verdict</th></tr>")
     body = []
     for take in sorted(verdicts):
         v = verdicts[take]
@@ -106,7 +106,7 @@ def qa_table(verdicts: dict, splits: dict[str, str]) -> str:
             f'<td>{m.get("frames", 0) / FPS:.1f}</td>' + _cell(100 * m["masked_fraction"], ".1f", "max_masked_fraction", failed)
             + _cell(100 * m["dropped_fraction"], ".2f", "max_dropped_fraction", failed) + _cell(offset, "+.1f", "max_offset_s", failed)
             + _cell(m["offset_z"], ".2f", "min_offset_z", failed) + _cell(m["drift_ppm"], "+.1f", "max_drift_ppm", failed)
-            + f'<td class="{"fail" if held else "ok"}">{_e(verdict)}</td></tr>')
+            + f'<td class="verdict {"fail" if held else "ok"}">{_e(verdict)}</td></tr>')
     return f'<table class="sortable" id="qa-table"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>'
 
 
@@ -216,7 +216,9 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
         ("loss", "Loss curves", _images(out, "curves/*.png", "loss curve")),
         ("video", "Preview", _video(out / "preview.mp4")),
     ]
-    nav = "".join(f'<a href="#{sid}">{_e(title.split(",")[0].split(" (")[0])}</a>' for sid, title, _ in sections)
+    names = {"overview": "Dataset", "qa": "QA", "sync": "Sync", "table1": "Table 1", "real": "Real speech",
+             "paper": "Paper", "channels": "Channels", "curves": "Curves", "loss": "Loss", "video": "Preview"}
+    nav = "".join(f'<a href="#{sid}">{names.get(sid, sid)}</a>' for sid, _, _ in sections)
     body = "".join(f'<section id="{sid}"><h2>{_e(title)}</h2>{content}</section>' for sid, title, content in sections)
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>a2f report</title>"
             f"<meta name=\"viewport\" content=\"width=device-width\"><style>{STYLE}</style></head><body>"
