@@ -39,6 +39,8 @@ def seed_take(ws: Path) -> str:
     a2f(ws.parent, "init", str(ws), "--no-simulator")
     a2f(ws, "simulate", str(ws / "raw"), "--subsets", "F1", "--minutes", "0.75", "--take-seconds", "45", "--video", "none", "-j", "1")
     a2f(ws, "run", "shard")
+    time.sleep(2.1)  # past the hash cache's racy window: status caches every file's hash, as on a day-old workspace
+    a2f(ws, "status")
     return "F1/sim-000"
 
 

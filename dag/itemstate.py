@@ -6,7 +6,9 @@ Nothing is rehashed: a file whose stat no longer matches the hash cache counts a
 
 from __future__ import annotations
 
+import functools
 import os
+import stat
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +18,7 @@ import xxhash
 
 from . import failures
 from .codever import code_hash
-from .hashing import HashCache, _walk
+from .hashing import HashCache
 from .lockfile import Lockfile
 from .spec import Item, Pipeline, expand
 
@@ -39,13 +41,15 @@ class _Peek(HashCache):
 
     def unchanged(self, rel: str, recorded: dict, since_ns: int) -> bool | None:
         """True/False, or None when the path is missing."""
-        full = self.root / rel.rstrip("/")
+        base = rel.rstrip("/")
+        full = os.path.join(self.root_s, base)
         try:
-            st = full.stat()
+            st = os.stat(full)
         except OSError:
             return None
-        files = list(_walk(full, rel.rstrip("/"), self.root)) if os.path.isdir(full) else [(rel.rstrip("/"), st)]
-        if len(files) != int(recorded.get("nfiles", 1) if os.path.isdir(full) else 1) or \
+        is_dir = stat.S_ISDIR(st.st_mode)
+        files = _files(full, base) if is_dir else [(base, st)]
+        if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or \
                 sum(f.st_size for _, f in files) != int(recorded.get("size", -1)):
             return False
         digests = []
@@ -54,13 +58,40 @@ class _Peek(HashCache):
             cached = entry is not None and entry[:3] == [fst.st_size, fst.st_mtime_ns, fst.st_ino]
             digests.append((sub, entry[3] if cached else None, fst.st_mtime_ns))
         if all(d is not None for _, d, _ in digests):  # every file's hash known: the exact answer
-            if os.path.isdir(full):
+            if is_dir:
                 return _folder_hash(rel, [(sub, d) for sub, d, _ in digests]) == recorded.get("hash")
             return digests[0][1] == recorded.get("hash")
         return all(mtime <= since_ns for _, _, mtime in digests)  # nothing written since the entry's run
 
+    @property
+    def root_s(self) -> str:
+        return str(self.root)
+
     def save(self) -> None:  # never writes
         return
+
+
+def _files(path: str, rel: str) -> list[tuple[str, os.stat_result]]:
+    """(relative path, stat) of the files under a folder, sorted, as the hash cache walks it (temp entries
+    skipped), without its link checks: a2f takes only reads stats."""
+    out: list[tuple[str, os.stat_result]] = []
+    stack = [(path, rel, 0)]
+    while stack:
+        here, relp, depth = stack.pop()
+        with os.scandir(here) as it:
+            for entry in it:
+                if entry.name.endswith((".a2f-tmp", ".a2f-old", ".a2f-bak")):
+                    continue
+                if entry.is_dir():
+                    if depth < 32:
+                        stack.append((entry.path, f"{relp}/{entry.name}", depth + 1))
+                else:
+                    try:
+                        out.append((f"{relp}/{entry.name}", entry.stat()))
+                    except FileNotFoundError:
+                        continue
+    out.sort(key=lambda pair: pair[0])
+    return out
 
 
 def _folder_hash(rel: str, digests: list[tuple[str, str]]) -> str:
@@ -71,12 +102,17 @@ def _folder_hash(rel: str, digests: list[tuple[str, str]]) -> str:
     return listing.hexdigest()
 
 
-def _since_ns(entry: dict) -> int:
-    """The entry's finish time (local, whole seconds) plus a second, in ns; 0 when unknown."""
+@functools.lru_cache(maxsize=4096)
+def _finished_ns(text: str) -> int:
     try:
-        return int((time.mktime(time.strptime(str(entry.get("finished")), "%Y-%m-%dT%H:%M:%S")) + 1) * 1e9)
+        return int((time.mktime(time.strptime(text, "%Y-%m-%dT%H:%M:%S")) + 1) * 1e9)
     except (ValueError, OverflowError):
         return 0
+
+
+def _since_ns(entry: dict) -> int:
+    """The entry's finish time (local, whole seconds) plus a second, in ns; 0 when unknown."""
+    return _finished_ns(str(entry.get("finished")))
 
 
 def per_item_stages(pipeline: Pipeline) -> list[str]:
@@ -94,6 +130,7 @@ class States:
         self.failed = failures.load(root)
         self.cache = _Peek(root)
         self._code: dict[str, str | None] = {}
+        self._globbed: dict[str, list[str]] = {}
         self.produced: dict[str, str] = {}  # out path -> hash its producing item recorded
         for items in self.lock.stages.values():
             for entry in items.values():
@@ -101,12 +138,14 @@ class States:
                     if isinstance(out, dict) and isinstance(out.get("path"), str):
                         self.produced[out["path"]] = out.get("hash")
 
-    def stage(self, name: str) -> dict[str, ItemState]:
-        """State of every item of one stage, by item key ('' without foreach)."""
+    def stage(self, name: str, only: set[str] | None = None) -> dict[str, ItemState]:
+        """State of every item of one stage (or of the keys in `only`), by item key ('' without foreach)."""
         out: dict[str, ItemState] = {}
         fails = self.failed.get(name, {})
-        for item in expand(self.pipeline, self.pipeline.stages[name]):
+        for item in expand(self.pipeline, self.pipeline.stages[name], self._globbed):
             key = item.key or ""
+            if only is not None and key not in only:
+                continue
             entry = self.lock.get(name, item.key)
             if key in fails:
                 out[key] = ItemState("failed", str(fails[key].get("error", "")))
@@ -136,7 +175,7 @@ class States:
         for dep in item.deps:
             rec = deps.get(dep) or {}
             if dep in self.produced:  # an upstream item's out: its lock entry says what it is now
-                same = self.produced[dep] == rec.get("hash") if (self.root / dep.rstrip("/")).exists() else None
+                same = self.produced[dep] == rec.get("hash") if os.path.exists(os.path.join(self.cache.root_s, dep)) else None
             else:
                 same = self.cache.unchanged(dep, rec, since)
             if same is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob as globlib
 import hashlib
 import json
+import os
 import posixpath
 import re
 import shlex
@@ -295,8 +296,7 @@ def glob_items(root: Path, pattern: str) -> list[str]:
     want_dir = pattern.endswith("/")
     items = []
     for match in globlib.glob(pattern.rstrip("/"), root_dir=root):
-        full = root / match
-        if want_dir and not full.is_dir():
+        if want_dir and not os.path.isdir(os.path.join(root, match)):
             continue
         if any(p.startswith(".") for p in Path(match).parts):
             continue  # temporary and hidden folders are never items
@@ -329,13 +329,18 @@ def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
     return keys
 
 
-def expand(pipeline: Pipeline, stage: StageDef) -> list[Item]:
-    """The concrete items of a stage now (a glob foreach reads the workspace)."""
+def expand(pipeline: Pipeline, stage: StageDef, globbed: dict[str, list[str]] | None = None) -> list[Item]:
+    """The concrete items of a stage now (a glob foreach reads the workspace; `globbed` memoises its matches
+    across stages for a reader that looks at one moment, as `a2f takes` does)."""
     if stage.foreach is None:
         return [Item(stage.name, None, stage.call, stage.cmd and substitute_cmd(stage.cmd, None, pipeline.params),
                      stage.deps, stage.outs, stage.params, stage.resources)]
     if stage.foreach.kind == "glob":
-        keys = glob_items(pipeline.root, stage.foreach.pattern)
+        pattern = stage.foreach.pattern
+        if globbed is None:
+            keys = glob_items(pipeline.root, pattern)
+        else:
+            keys = globbed[pattern] if pattern in globbed else globbed.setdefault(pattern, glob_items(pipeline.root, pattern))
     elif stage.foreach.kind == "call":
         keys = call_items(pipeline, stage)
     else:

@@ -41,7 +41,7 @@ def record(root: Path, take: str) -> dict[str, Any]:
     take = take.strip("/")
     pipeline = spec.load(root)
     states = States(root, pipeline)
-    stages = {n: states.stage(n).get(take) for n in per_item_stages(pipeline)}
+    stages = {n: states.stage(n, {take}).get(take) for n in per_item_stages(pipeline)}
     if not (root / "raw" / take).is_dir() and not any(stages.values()):
         raise QAError(f"{take}: no such take (expected SUBSET/TAKE, e.g. from `a2f takes`)")
     files = {"session": f"raw/{take}/session.json", "import": f"imported/{take}/import_report.json",
