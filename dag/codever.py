@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import json
 import sys
+import time
 from pathlib import Path
 
 _cache: dict[tuple[str, int, int], tuple[str, list[str]]] = {}
@@ -78,11 +80,49 @@ def _imports(path: Path, module: str) -> tuple[str, list[str]]:
 _hashes: dict[tuple[str, str], tuple[str, dict[str, str]]] = {}
 
 
+_loaded: set[str] = set()
+CACHE = Path(".a2f") / "codever.json"  # parsed imports by (file, mtime_ns, size): later processes skip the parse
+_RACY_NS = 2_000_000_000  # a file touched this recently is parsed again next time
+
+
+def _load(root: Path) -> None:
+    if str(root) in _loaded:
+        return
+    _loaded.add(str(root))
+    try:
+        doc = json.loads((root / CACHE).read_text(encoding="utf-8"))
+        for path, mtime, size, digest, names in doc.get("files", []):
+            _cache.setdefault((path, int(mtime), int(size)), (str(digest), [str(n) for n in names]))
+    except (OSError, ValueError, TypeError, AttributeError):
+        pass
+
+
+def _save(root: Path) -> None:
+    now = time.time_ns()
+    rows = sorted([k[0], k[1], k[2], v[0], v[1]] for k, v in _cache.items() if now - k[1] > _RACY_NS)
+    try:
+        old = json.loads((root / CACHE).read_text(encoding="utf-8")).get("files")
+    except (OSError, ValueError, AttributeError):
+        old = None
+    if rows and rows != old and (root / ".a2f").is_dir():
+        from .fsutil import atomic_write_bytes
+
+        try:
+            atomic_write_bytes(root / CACHE, json.dumps({"files": rows}, separators=(",", ":")).encode(), fsync=False)
+        except OSError:
+            pass  # only a cache
+
+
 def code_hash(call: str, root: Path) -> tuple[str, dict[str, str]]:
-    """Hash of the module behind `call` plus every module of its top-level package it imports (memoised per process)."""
+    """Hash of the module behind `call` plus every module of its top-level package it imports (memoised per process,
+    parsed imports cached in the workspace's .a2f/)."""
     key = (call.split(":")[0], str(root))
     if key not in _hashes:
+        _load(root)
+        before = len(_cache)
         _hashes[key] = _code_hash(call, root)
+        if len(_cache) != before:
+            _save(root)
     return _hashes[key]
 
 
