@@ -76,8 +76,11 @@ def _print_status(verdicts, verb: str) -> None:
 
 def cmd_status(args: argparse.Namespace) -> int:
     """Say which stages and items are stale, and why."""
+    from . import spec
     from .runner import status
 
+    for note in spec.load(_workspace(args), list(getattr(args, "set", []) or [])).notes:
+        print(f"note: {note}")
     _print_status(status(_workspace(args), _run_opts(args)), "stale")
     return 0
 
@@ -88,7 +91,7 @@ def cmd_dag(args: argparse.Namespace) -> int:
     from . import spec
 
     pipeline = spec.load(_workspace(args))
-    graph = G.build(pipeline)
+    graph = G.build(pipeline, check_deps=False)
     if args.mermaid:
         print(G.render_mermaid(graph))
     elif args.dot:

@@ -86,8 +86,9 @@ class Graph:
         return seen
 
 
-def build(pipeline: Pipeline) -> Graph:
-    """Check outs and deps across stages and order the stages; SpecError on any conflict."""
+def build(pipeline: Pipeline, check_deps: bool = True) -> Graph:
+    """Check outs and deps across stages and order the stages; SpecError on any conflict (and, with `check_deps`,
+    on a dep that neither exists nor is made by a stage: `a2f run` refuses it, `dag` and `status` name it)."""
     stages = list(pipeline.stages.values())
     for i, a in enumerate(stages):
         for b in stages[i + 1:]:
@@ -102,7 +103,7 @@ def build(pipeline: Pipeline) -> Graph:
             producers = [p for p in stages if p is not s and any(overlap(dep, o) for o in p.outs)]
             if any(overlap(dep, o) for o in s.outs):
                 raise SpecError(f"{PIPELINE_FILE}: stage '{s.name}': key 'deps': '{dep}' overlaps its own outs")
-            if not producers:
+            if not producers and check_deps:
                 _check_exists(pipeline.root, s, dep)
             for p in producers:
                 upstream[s.name].add(p.name)
@@ -182,7 +183,8 @@ def render_text(pipeline: Pipeline, graph: Graph) -> str:
         if stage.foreach:
             fan = {"list": f" [foreach {len(stage.foreach.values)}]", "param": f" [foreach param {stage.foreach.pattern}]",
                    "glob": f" [foreach glob {stage.foreach.pattern}]",
-                   "call": f" [foreach call {stage.foreach.pattern}]"}[stage.foreach.kind]
+                   "call": f" [foreach call {stage.foreach.pattern}]",
+                   "resolved": f" [foreach {len(stage.foreach.values)}]"}[stage.foreach.kind]
         needs = ", ".join(sorted(graph.upstream[name])) or "-"
         lines.append(f"{name}{fan}  <- {needs}")
     return "\n".join(lines)

@@ -40,9 +40,21 @@ def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
+FILES_KEY = "\x00files"  # params of files other than params.yaml (dvc.yaml's `- FILE: [keys]`), keyed FILE:dotted
+
+
 def get(tree: dict[str, Any], dotted: str, default: Any = _MISSING) -> Any:
-    """Value at a dotted key; raises KeyError when absent and no default is given."""
+    """Value at a dotted key (`FILE:dotted` for another params file); KeyError when absent and no default is given."""
     node: Any = tree
+    if ":" in dotted and FILES_KEY in tree:
+        fname, _, dotted = dotted.partition(":")
+        node = tree[FILES_KEY].get(fname, {}) if fname in tree[FILES_KEY] else _MISSING
+        if node is _MISSING:
+            if default is _MISSING:
+                raise KeyError(fname)
+            return default
+        if not dotted:
+            return node
     for part in dotted.split("."):
         if isinstance(node, dict) and part in node:
             node = node[part]

@@ -91,10 +91,12 @@ def current_parts(pipeline: Pipeline, item: Item, cache: HashCache) -> Parts:
     return Parts([cache.hash_path(d) for d in item.deps], values, code, files)
 
 
-def stale_reasons(item: Item, entry: dict[str, Any] | None, parts: Parts, cache: HashCache) -> list[str]:
-    """Why an item must rerun (empty: up to date)."""
+def stale_reasons(item: Item, entry: dict[str, Any] | None, parts: Parts, cache: HashCache,
+                  made: frozenset[str] = frozenset()) -> list[str]:
+    """Why an item must rerun (empty: up to date); a never-run item names its missing deps that are not in `made`
+    (the paths other stages write)."""
     if entry is None:
-        return ["never run"]
+        return ["never run"] + [f"dep {dep.path} missing" for dep in parts.deps if dep.hash is None and dep.path not in made]
     reasons = []
     if entry.get("definition") != item.definition_hash():
         reasons.append("stage definition changed")
@@ -162,23 +164,31 @@ def prunes(pipeline: Pipeline, opts: Options, name: str, item_filter: dict[str, 
 def judge(pipeline: Pipeline, item: Item, lock: Lockfile, cache: HashCache, force: bool) -> Verdict:
     """An item's verdict now: its inputs and why it must rerun (no reasons: up to date)."""
     parts = current_parts(pipeline, item, cache)
-    reasons = stale_reasons(item, lock.get(item.stage, item.key), parts, cache)
+    stage = pipeline.stages[item.stage]
+    if stage.frozen:  # dvc.yaml `frozen: true`: never run, never stale
+        return Verdict(item, [], parts)
+    entry = lock.get(item.stage, item.key)
+    made = frozenset() if entry is not None else frozenset(
+        d for d in item.deps if any(G.overlap(d, o) for s in pipeline.stages.values() if s is not stage for o in s.outs))
+    reasons = stale_reasons(item, entry, parts, cache, made)
+    if stage.always_changed:
+        reasons = reasons or ["always_changed"]
     if force:
         reasons = reasons or ["forced"]
     return Verdict(item, reasons, parts)
 
 
-def plan(root: Path, opts: Options) -> tuple[Pipeline, G.Graph, dict[str, set[str]], list[str]]:
+def plan(root: Path, opts: Options, check_deps: bool = True) -> tuple[Pipeline, G.Graph, dict[str, set[str]], list[str]]:
     """The parsed pipeline, its graph, item targets and the selected stages in order."""
     pipeline = spec.load(root, opts.overrides)
-    graph = G.build(pipeline)
+    graph = G.build(pipeline, check_deps)
     names, item_filter = resolve_targets(pipeline, opts.targets)
     return pipeline, graph, item_filter, G.select(graph, names, opts.single, opts.downstream)
 
 
 def status(root: Path, opts: Options) -> list[Verdict]:
-    """Stale items of the selected stages, with reasons, without running anything."""
-    pipeline, graph, item_filter, order = plan(root, opts)
+    """Stale items of the selected stages, with reasons, without running anything (missing deps named, not refused)."""
+    pipeline, graph, item_filter, order = plan(root, opts, check_deps=False)
     lock = Lockfile(root)
     cache = HashCache(root)
     verdicts: list[Verdict] = []

@@ -32,6 +32,7 @@ class Foreach:
     """How a stage fans out: a static list, a glob over the workspace, or a list-valued param."""
 
     kind: str  # "list" | "glob" | "param" | "call" (a function of params and workspace, asked when the stage starts)
+    #          | "resolved" (dvc.yaml: items given whole)
     values: tuple[str, ...] = ()
     pattern: str = ""
 
@@ -49,6 +50,9 @@ class StageDef:
     foreach: Foreach | None
     desc: str = ""
     resources: Resources = Resources()
+    items: tuple["Item", ...] = ()  # foreach kind "resolved" (dvc.yaml's foreach/matrix): each instance as DVC resolves it
+    always_changed: bool = False  # dvc.yaml: every run reruns it
+    frozen: bool = False  # dvc.yaml: never run
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,8 @@ class Pipeline:
     stages: dict[str, StageDef]
     params: dict[str, Any]
     overrides: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # what the pipeline file declares that a2f keeps and ignores
+    source: str = PIPELINE_FILE
 
 
 def _err(stage: str | None, key: str | None, msg: str) -> SpecError:
@@ -247,6 +253,8 @@ def substitute(text: str, item: str | None, params: dict[str, Any] | None = None
 def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
     """Read and validate pipelines.yaml and params.yaml under `root`."""
     path = root / PIPELINE_FILE
+    if not path.is_file() and (root / "dvc.yaml").is_file():
+        return _load_dvc(root, overrides)
     if not path.is_file():
         raise SpecError(f"{path}: no pipelines.yaml here (use -C WORKSPACE, or 'a2f init DIR')")
     doc = P.load_yaml(path)
@@ -282,6 +290,31 @@ def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
             if find_module(module, root) is None:
                 raise _err(stage.name, "call", f"module '{module}' not found (not in the workspace nor installed)")
     return Pipeline(root=root, stages=stages, params=tree, overrides=applied)
+
+
+def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:
+    """A workspace with dvc.yaml and no pipelines.yaml: DVC's stages as a2f stages, foreach/matrix as items."""
+    from . import dvcfile
+
+    tree: dict[str, Any] = {}
+    if (root / PARAMS_FILE).is_file():
+        tree = P.load_yaml(root / PARAMS_FILE) or {}
+        if not isinstance(tree, dict):
+            raise SpecError(f"{PARAMS_FILE}: expected a mapping at the top level")
+    tree, applied = P.apply_overrides(tree, overrides or [])
+    dvc = dvcfile.load(root, tree)
+    stages: dict[str, StageDef] = {}
+    for name, instances in dvc.stages.items():
+        items = tuple(Item(name, inst.key, None, inst.cmd,
+                           tuple(norm_path(name, "deps", d) for d in inst.deps),
+                           tuple(norm_path(name, "outs", o) for o in inst.outs), tuple(inst.params)) for inst in instances)
+        first = instances[0]
+        union = lambda attr: tuple(dict.fromkeys(p for it in items for p in getattr(it, attr)))  # noqa: E731
+        foreach = Foreach("resolved", values=tuple(str(it.key) for it in items)) if dvc.foreach[name] else None
+        stages[name] = StageDef(name, None, first.cmd if foreach is None else None, union("deps"), union("outs"),
+                                union("params"), foreach, first.desc, items=items if foreach else (),
+                                always_changed=first.always_changed, frozen=first.frozen)
+    return Pipeline(root=root, stages=stages, params=tree, overrides=applied, notes=dvc.notes, source=dvcfile.DVC_FILE)
 
 
 def glob_items(root: Path, pattern: str) -> list[str]:
@@ -335,6 +368,8 @@ def expand(pipeline: Pipeline, stage: StageDef, globbed: dict[str, list[str]] | 
     if stage.foreach is None:
         return [Item(stage.name, None, stage.call, stage.cmd and substitute_cmd(stage.cmd, None, pipeline.params),
                      stage.deps, stage.outs, stage.params, stage.resources)]
+    if stage.foreach.kind == "resolved":
+        return list(stage.items)
     if stage.foreach.kind == "glob":
         pattern = stage.foreach.pattern
         if globbed is None:
