@@ -145,6 +145,10 @@ def _vars(root: Path, raw: Any, stage: str | None, ctx: dict[str, Any]) -> dict[
 
 def _instances(name: str, body: dict, ctx: dict[str, Any]) -> list[tuple[str | None, dict, dict[str, Any]]]:
     """(key, body, context) per DVC instance of one stage."""
+    if "foreach" in body and "matrix" in body:
+        raise _err(name, "matrix", "a stage has foreach or matrix, not both")
+    if "do" in body and "foreach" not in body:
+        raise _err(name, "do", "'do' belongs to a foreach stage")
     if "foreach" in body:
         if "do" not in body or not isinstance(body["do"], dict):
             raise _err(name, "do", "a foreach stage needs a 'do' mapping")
@@ -199,11 +203,15 @@ def _paths(name: str, key: str, raw: Any, wdir: str) -> list[str]:
 def _params(name: str, raw: Any, params: dict[str, Any], root: Path, wdir: str) -> list[str]:
     """a2f param keys: `key` (params.yaml) or `FILE:key` / `FILE:` (all of another file)."""
     keys: list[str] = []
+    if raw is not None and not isinstance(raw, list):
+        raise _err(name, "params", "expected a list of keys and {file: [keys]}")
     for entry in raw or []:
         if isinstance(entry, str):
             keys.append(entry)
         elif isinstance(entry, dict):
             for fname, sub in entry.items():
+                if sub is not None and not (isinstance(sub, list) and all(isinstance(k, str) for k in sub)):
+                    raise _err(name, "params", f"'{fname}': expected a list of keys, got {sub!r}")
                 fname = posixpath.normpath(posixpath.join(wdir, str(fname)))
                 if fname == "params.yaml":
                     keys += [str(k) for k in sub or []] or sorted(k for k in params if k != FILES_KEY)
@@ -271,11 +279,14 @@ def load(root: Path, params: dict[str, Any]) -> DvcPipeline:
 
 def _ignored(name: str, body: dict, notes: list[str]) -> list[str]:
     """Notes (once per kind) for stage keys and out options a2f keeps but does not act on."""
-    found = []
+    found: list[str] = []
+    if not isinstance(body, dict):
+        return found
     if "meta" in body:
         found.append(f"{DVC_FILE}: stage key 'meta' kept and ignored")
     for key in ("outs", "deps", "metrics", "plots"):
-        for entry in body.get(key) or []:
+        entries = body.get(key)
+        for entry in entries if isinstance(entries, list) else []:
             if isinstance(entry, dict) and len(entry) == 1 and isinstance(next(iter(entry.values())), dict):
                 for opt in next(iter(entry.values())):
                     found.append(f"{DVC_FILE}: {key} option '{opt}' kept and ignored (a2f has no cache or remote of its own)")

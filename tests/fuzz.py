@@ -217,6 +217,60 @@ def pipelines_yaml(draw) -> str:
     return text
 
 
+DVC_STAGE_KEYS = ["cmd", "deps", "outs", "params", "metrics", "plots", "wdir", "vars", "foreach", "do", "matrix",
+                  "always_changed", "frozen", "desc", "meta", "extra"]
+
+
+@st.composite
+def dvc_yaml(draw) -> str:
+    """A dvc.yaml of DVC-shaped stages with wrong types, undefined or odd ${...}, bad foreach/matrix and paths."""
+    import yaml
+
+    bases = [{"cmd": "echo ${p.a} > o{i}.txt", "outs": ["o{i}.txt"], "params": ["p.a"]},
+             {"foreach": "${xs}", "do": {"cmd": "echo ${item} > f{i}/${item}", "outs": ["f{i}/${item}"]}},
+             {"foreach": {"k": {"v": 1}}, "do": {"cmd": "echo ${key} ${item.v}", "outs": ["d{i}/${key}"]}},
+             {"matrix": {"a": [1, 2], "b": ["x"]}, "cmd": "echo ${item.a}", "outs": ["m{i}/${item.a}-${item.b}"]},
+             {"cmd": ["a", "b"], "wdir": "in", "deps": ["../in/a"], "outs": [{"w{i}.txt": {"cache": False}}],
+              "params": [{"extra.yaml": ["q"]}], "vars": [{"z": 1}]}]
+    stages = {}
+    for i in range(draw(st.integers(0, 3))):
+        body = json.loads(json.dumps(draw(st.sampled_from(bases))).replace("{i}", str(i)))
+        target = body["do"] if "do" in body and draw(st.booleans()) else body
+        for key in draw(st.lists(st.sampled_from(DVC_STAGE_KEYS), max_size=2, unique=True)):
+            target[key] = draw(st.one_of(yaml_value, st.sampled_from(
+                ["${xs}", "${nope}", "${p}", "${xs[9]}", "../..", "/abs", [{"a": None}], {"a": []}, ["${item.zz}"],
+                 [{"missing.yaml": None}], ["vars.yaml:nokey"], ["nofile.yaml"]])))
+        stages[draw(st.text(min_size=0, max_size=6)) if draw(st.integers(0, 5)) == 0 else f"s{i}"] = body
+    doc = {"stages": stages, "vars": [{"xs": ["a", "b"]}, "vars.yaml"]} if draw(st.integers(0, 8)) else draw(yaml_value)
+    if isinstance(doc, dict) and draw(st.integers(0, 3)) == 0:
+        doc[draw(st.sampled_from(["artifacts", "metrics", "plots", "datasets", "params", "vars", "bogus"]))] = draw(yaml_value)
+    text = yaml.safe_dump(doc, allow_unicode=True)
+    if draw(st.integers(0, 8)) == 0:
+        text = text[: draw(st.integers(0, len(text)))] + draw(st.sampled_from(["", ":", " [", "\t", "&a *b", "${"]))
+    return text
+
+
+def read_dvc(tmp: Path, text: str) -> None:
+    """What `a2f status` reads in a DVC workspace: dvc.yaml, params.yaml, vars and params files, every item."""
+    import shutil
+
+    from dag import spec
+
+    ws = Path(tempfile.mkdtemp(dir=tmp))
+    try:
+        (ws / "dvc.yaml").write_text(text, encoding="utf-8", errors="surrogatepass")
+        (ws / "params.yaml").write_text("p: {a: 1}\n")
+        (ws / "vars.yaml").write_text("v: 2\n")
+        (ws / "extra.yaml").write_text("q: 3\n")
+        (ws / "in").mkdir()
+        (ws / "in" / "a").write_text("x")
+        pipeline = spec.load(ws)
+        for stage in pipeline.stages.values():
+            spec.expand(pipeline, stage)
+    finally:
+        shutil.rmtree(ws, ignore_errors=True)
+
+
 @st.composite
 def params_yaml(draw) -> str:
     """params.yaml for the real pipeline template: the template's keys with values replaced or removed."""
@@ -367,6 +421,7 @@ READERS: dict[str, tuple] = {
     "session_json": (session_json(), lambda tmp, d: read_file(tmp, d, "session.json", read_session)),
     "pipelines_yaml": (pipelines_yaml(), lambda tmp, t: read_spec(tmp, pipelines=t)),
     "params_yaml": (params_yaml(), lambda tmp, t: read_spec(tmp, params=t)),
+    "dvc_yaml": (dvc_yaml(), read_dvc),
     "wav_header": (wav_file(), lambda tmp, d: read_file(tmp, d, "audio.wav", read_wav)),
 }
 

@@ -7,7 +7,7 @@ import pytest
 from tests import fuzz as F
 
 
-@pytest.mark.parametrize("reader", ["pipelines_yaml", "params_yaml"])
+@pytest.mark.parametrize("reader", ["pipelines_yaml", "params_yaml", "dvc_yaml"])
 def test_fuzzed_specs_give_plans_or_one_line_errors(reader, tmp_path):
     tally = F.fuzz(reader, 300, tmp_path)
     assert tally.failures == [], tally.failures[0]
