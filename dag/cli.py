@@ -92,7 +92,9 @@ def cmd_dag(args: argparse.Namespace) -> int:
 
     pipeline = spec.load(_workspace(args))
     graph = G.build(pipeline, check_deps=False)
-    if args.mermaid:
+    if args.items:
+        print(G.render_items(pipeline, graph))
+    elif args.mermaid:
         print(G.render_mermaid(graph))
     elif args.dot:
         print(G.render_dot(graph))
@@ -184,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--mermaid", action="store_true", help="as a Mermaid flowchart (renders on GitHub)")
     g.add_argument("--dot", action="store_true", help="as Graphviz dot")
+    g.add_argument("--items", action="store_true", help="one line per item (stage@key) with the items it needs")
     p.set_defaults(func=cmd_dag)
 
     p = sub.add_parser("params", help="print resolved params")

@@ -190,6 +190,25 @@ def render_text(pipeline: Pipeline, graph: Graph) -> str:
     return "\n".join(lines)
 
 
+def item_needs(pipeline: Pipeline, graph: Graph) -> dict[str, set[str]]:
+    """Item-level graph (`stage` or `stage@key`): each item and the items whose outs its deps overlap."""
+    from .spec import expand
+
+    items = [it for name in graph.order for it in expand(pipeline, pipeline.stages[name])]
+    needs: dict[str, set[str]] = {it.id: set() for it in items}
+    for it in items:
+        for other in items:
+            if other.stage != it.stage and any(overlap(d, o) for d in it.deps for o in other.outs):
+                needs[it.id].add(other.id)
+    return needs
+
+
+def render_items(pipeline: Pipeline, graph: Graph) -> str:
+    """The item-level graph as text, one item a line with what it needs (DVC's stage instances, for dvc.yaml)."""
+    needs = item_needs(pipeline, graph)
+    return "\n".join(f"{item}  <- {', '.join(sorted(up)) or '-'}" for item, up in needs.items())
+
+
 def render_mermaid(graph: Graph) -> str:
     """Mermaid flowchart of the stages."""
     lines = ["flowchart LR"]

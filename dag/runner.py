@@ -460,6 +460,17 @@ class Run:
         return n
 
 
+def _check_frozen(pipeline: Pipeline, order: list[str]) -> None:
+    """A frozen stage (dvc.yaml) is never run, so its outs must be there, as `dvc repro` requires."""
+    for name in order:
+        if pipeline.stages[name].frozen:
+            for item in spec.expand(pipeline, pipeline.stages[name]):
+                missing = [o for o in item.outs if not (pipeline.root / o.rstrip("/")).exists()]
+                if missing:
+                    raise StageFailed(f"stage '{item.id}' is frozen but its out {missing[0]} is missing "
+                                      "(unfreeze it to rebuild it)")
+
+
 def run(root: Path, opts: Options, console: Console) -> int:
     """Run stale items of the selected stages; returns the exit code (raises UserError on failure)."""
     from .mutex import WorkspaceMutex
@@ -468,7 +479,8 @@ def run(root: Path, opts: Options, console: Console) -> int:
     if opts.dry_run:
         plan(root, opts)
         return 0
-    plan(root, opts)  # a bad pipelines.yaml is reported before the workspace is taken
+    pipeline, _, _, order = plan(root, opts)  # a bad pipelines.yaml is reported before the workspace is taken
+    _check_frozen(pipeline, order)
     mutex = WorkspaceMutex(root)
     mutex.acquire(" ".join(["a2f", "run", *sys.argv[2:]]) if sys.argv else "a2f run")
     if mutex.took_over:

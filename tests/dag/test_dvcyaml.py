@@ -87,6 +87,7 @@ def dvc_ws(tmp_path):
     (ws / "other.yaml").write_text("model: {depth: 3}\n")
     (ws / "shared.yaml").write_text("greeting: hi\n")
     (ws / "dvc.yaml").write_text(textwrap.dedent(DVC_YAML))
+    (ws / "cold.txt").write_text("made before it was frozen\n")
     return ws
 
 
@@ -113,7 +114,7 @@ def test_run_gives_dvc_outputs_and_never_touches_dvc_files(dvc_ws):
     assert (dvc_ws / "grid" / "0.2-1.txt").read_text() == "lr=0.2 depth=1\n"
     assert (dvc_ws / "model.txt").read_text() == "HELLO\nWORLD\n0.1 3\n"  # wdir, a list of commands, stage vars
     assert json.loads((dvc_ws / "metrics.json").read_text()) == {"acc": 1}
-    assert not (dvc_ws / "cold.txt").exists()  # frozen
+    assert (dvc_ws / "cold.txt").read_text() == "made before it was frozen\n"  # frozen: never run
     assert not (dvc_ws / "dvc.lock").exists() and not (dvc_ws / ".dvc").exists()
     assert _stale(dvc_ws) == ["always"]  # always_changed
 
@@ -138,6 +139,13 @@ def test_missing_deps_are_named_by_status_and_refused_by_run(dvc_ws):
     assert "prep@b: never run; dep data/b.txt missing" in status and "train: never run\n" in status
     proc = a2f(dvc_ws, "run")
     assert proc.returncode == 2 and "data/b.txt" in proc.stderr and "does not exist" in proc.stderr
+
+
+def test_a_frozen_stage_without_its_out_is_refused_as_dvc_refuses_it(dvc_ws):
+    (dvc_ws / "cold.txt").unlink()
+    proc = a2f(dvc_ws, "run")
+    assert proc.returncode == 1 and "stage 'cold' is frozen but its out cold.txt is missing" in proc.stderr
+    assert not (dvc_ws / "out").exists()  # refused before anything ran
 
 
 def test_undefined_variable_is_one_line_naming_the_stage(dvc_ws):
