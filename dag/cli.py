@@ -93,7 +93,9 @@ def cmd_dag(args: argparse.Namespace) -> int:
     pipeline = spec.load(_workspace(args))
     graph = G.build(pipeline, check_deps=False)
     if args.items:
-        print(G.render_items(pipeline, graph))
+        text = G.render_items(pipeline, graph)
+        if text:
+            print(text)
     elif args.mermaid:
         print(G.render_mermaid(graph))
     elif args.dot:

@@ -53,6 +53,8 @@ def _dvc_graph(exe: str, ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
 def _a2f_graph(ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
     nodes, edges = set(), set()
     for line in a2f(ws, "dag", "--items", check=True).stdout.splitlines():
+        if not line.strip():
+            continue
         item, _, ups = line.partition("  <- ")
         nodes.add(item)
         edges |= {(u, item) for u in ups.split(", ") if u != "-"}

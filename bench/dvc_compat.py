@@ -1,0 +1,76 @@
+"""a2f against DVC on a folder of real dvc.yaml files: does a2f accept what DVC accepts, with the same graph?
+
+Usage: python bench/dvc_compat.py DIR   (DIR holds one sub-folder per case: dvc.yaml, optionally params.yaml and the
+files its vars name). For each case, in a scratch copy: `dvc dag --dot` (after `dvc init --no-scm`) and
+`a2f dag --items`; prints one line per case (both accept and the instances and edges agree, or what differs) and
+the totals. Neither needs the pipeline's deps to exist.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _dvc(ws: Path, *args: str) -> subprocess.CompletedProcess:
+    exe = shutil.which("dvc") or str(Path(sys.executable).with_name("dvc"))
+    env = dict(os.environ, DVC_NO_ANALYTICS="1", DVC_SITE_CACHE_DIR=str(ws / ".dvc-site"))
+    return subprocess.run([exe, *args], cwd=ws, capture_output=True, text=True, env=env, timeout=120)
+
+
+def dvc_graph(ws: Path) -> tuple[set, set] | str:
+    _dvc(ws, "init", "--no-scm", "-q")
+    proc = _dvc(ws, "dag", "--dot")
+    if proc.returncode != 0:
+        return (proc.stderr.strip().splitlines() or ["?"])[0][:160]
+    return (set(re.findall(r'^"([^"]+)";$', proc.stdout, re.M)),
+            set(re.findall(r'^"([^"]+)" -> "([^"]+)";$', proc.stdout, re.M)))
+
+
+def a2f_graph(ws: Path) -> tuple[set, set] | str:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "dag.cli", "-C", str(ws), "dag", "--items"], capture_output=True,
+                          text=True, env=env, timeout=120)
+    if proc.returncode != 0:
+        return (proc.stderr.strip().splitlines() or ["?"])[-1][:160]
+    nodes, edges = set(), set()
+    for line in proc.stdout.splitlines():
+        if not line.strip():
+            continue
+        item, _, ups = line.partition("  <- ")
+        nodes.add(item)
+        edges |= {(u, item) for u in ups.split(", ") if u != "-"}
+    return nodes, edges
+
+
+def main() -> None:
+    root = Path(sys.argv[1])
+    tally = {"agree": 0, "both refuse": 0, "differ": 0}
+    for case in sorted(p for p in root.iterdir() if (p / "dvc.yaml").is_file()):
+        with tempfile.TemporaryDirectory() as tmp:
+            a, b = Path(tmp) / "a", Path(tmp) / "b"
+            shutil.copytree(case, a)
+            shutil.copytree(case, b)
+            ours, theirs = a2f_graph(a), dvc_graph(b)
+        if isinstance(ours, str) and isinstance(theirs, str):
+            verdict, why = "both refuse", f"a2f: {ours} | dvc: {theirs}"
+        elif ours == theirs:
+            verdict, why = "agree", f"{len(ours[0])} instances, {len(ours[1])} edges"
+        else:
+            verdict = "differ"
+            why = f"a2f: {ours if isinstance(ours, str) else (sorted(ours[0])[:4], len(ours[1]))} | " \
+                  f"dvc: {theirs if isinstance(theirs, str) else (sorted(theirs[0])[:4], len(theirs[1]))}"
+        tally[verdict] += 1
+        print(f"{case.name}: {verdict}: {why}")
+    print(" ".join(f"{k}: {v}" for k, v in tally.items()))
+
+
+if __name__ == "__main__":
+    main()
