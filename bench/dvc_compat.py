@@ -9,7 +9,6 @@ the totals. Neither needs the pipeline's deps to exist.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -17,6 +16,9 @@ import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from tests.dvc_graphs import from_a2f, from_dvc_dot  # noqa: E402
 
 
 def _dvc(ws: Path, *args: str) -> subprocess.CompletedProcess:
@@ -30,8 +32,7 @@ def dvc_graph(ws: Path) -> tuple[set, set] | str:
     proc = _dvc(ws, "dag", "--dot")
     if proc.returncode != 0:
         return (proc.stderr.strip().splitlines() or ["?"])[0][:160]
-    return (set(re.findall(r'^"([^"]+)";$', proc.stdout, re.M)),
-            set(re.findall(r'^"([^"]+)" -> "([^"]+)";$', proc.stdout, re.M)))
+    return from_dvc_dot(proc.stdout)
 
 
 def a2f_graph(ws: Path) -> tuple[set, set] | str:
@@ -40,14 +41,7 @@ def a2f_graph(ws: Path) -> tuple[set, set] | str:
                           text=True, env=env, timeout=120)
     if proc.returncode != 0:
         return (proc.stderr.strip().splitlines() or ["?"])[-1][:160]
-    nodes, edges = set(), set()
-    for line in proc.stdout.splitlines():
-        if not line.strip():
-            continue
-        item, _, ups = line.partition("  <- ")
-        nodes.add(item)
-        edges |= {(u, item) for u in ups.split(", ") if u != "-"}
-    return nodes, edges
+    return from_a2f(proc.stdout)
 
 
 def main() -> None:

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 import textwrap
@@ -14,6 +13,7 @@ import pytest
 
 from tests.conftest import a2f
 from tests.dag.dvc_features import FEATURES, INPUTS
+from tests.dvc_graphs import from_a2f, from_dvc_dot
 
 NOT_OUTPUTS = {"dvc.yaml", "dvc.lock", "pipelines.lock", ".dvcignore"}
 
@@ -44,21 +44,11 @@ def _dvc(exe: str, ws: Path, *args: str) -> str:
 
 
 def _dvc_graph(exe: str, ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
-    dot = _dvc(exe, ws, "dag", "--dot")
-    nodes = set(re.findall(r'^"([^"]+)";$', dot, re.M))
-    edges = set(re.findall(r'^"([^"]+)" -> "([^"]+)";$', dot, re.M))
-    return nodes, edges
+    return from_dvc_dot(_dvc(exe, ws, "dag", "--dot"))
 
 
 def _a2f_graph(ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
-    nodes, edges = set(), set()
-    for line in a2f(ws, "dag", "--items", check=True).stdout.splitlines():
-        if not line.strip():
-            continue
-        item, _, ups = line.partition("  <- ")
-        nodes.add(item)
-        edges |= {(u, item) for u in ups.split(", ") if u != "-"}
-    return nodes, edges
+    return from_a2f(a2f(ws, "dag", "--items", check=True).stdout)
 
 
 def _outputs(ws: Path) -> dict[str, str]:
