@@ -51,6 +51,7 @@ class Instance:
     desc: str = ""
     always_changed: bool = False
     frozen: bool = False
+    persist: list[str] = field(default_factory=list)  # outs with `persist: true`
 
 
 @dataclass
@@ -179,24 +180,29 @@ def _key(value: Any, index: int, name: str = "") -> str:
     return f"{name}{index}"
 
 
-def _paths(name: str, key: str, raw: Any, wdir: str) -> list[str]:
-    """Workspace-relative paths of deps/outs/metrics/plots entries (strings, or {path: options})."""
+def _paths(name: str, key: str, raw: Any, wdir: str, persist: list[str] | None = None) -> list[str]:
+    """Workspace-relative paths of deps/outs/metrics/plots entries (strings, or {path: options}); outs with
+    `persist: true` are added to `persist` too."""
     if raw is None:
         return []
     if not isinstance(raw, list):
         raise _err(name, key, "expected a list")
     out = []
     for entry in raw:
+        keep = False
         if isinstance(entry, dict) and len(entry) == 1:
             path, opts = next(iter(entry.items()))
             if opts is not None and not isinstance(opts, dict):
                 raise _err(name, key, f"'{path}': options must be a mapping")
+            keep = bool((opts or {}).get("persist"))
             entry = path
         if not isinstance(entry, str) or not entry:
             raise _err(name, key, f"expected a path or {{path: options}}, got {entry!r}")
         if re.match(r"^[a-z][a-z0-9+.-]*://", entry):
             continue  # a URL (s3://, https://): not a workspace path; DVC's import/remote deps have no counterpart
         out.append(posixpath.normpath(posixpath.join(wdir, entry)) + ("/" if entry.endswith("/") else ""))
+        if keep and persist is not None:
+            persist.append(out[-1])
     return out
 
 
@@ -247,10 +253,11 @@ def _resolve(root: Path, name: str, key: str | None, body: dict, ctx: dict[str, 
     wdir = posixpath.normpath(str(body.get("wdir") or "."))
     if wdir.startswith("..") or wdir.startswith("/"):
         raise _err(name, "wdir", f"'{wdir}' is outside the workspace")
-    outs = [p for k in ("outs", "metrics", "plots") for p in _paths(name, k, body.get(k), wdir)]  # all three are outputs
+    persist: list[str] = []
+    outs = [p for k in ("outs", "metrics", "plots") for p in _paths(name, k, body.get(k), wdir, persist)]  # all outputs
     return Instance(name, key, _cmd(name, body.get("cmd"), wdir), _paths(name, "deps", body.get("deps"), wdir), outs,
                     _params(name, body.get("params"), params, root, wdir), str(body.get("desc") or ""),
-                    bool(body.get("always_changed")), bool(body.get("frozen")))
+                    bool(body.get("always_changed")), bool(body.get("frozen")), persist)
 
 
 def load(root: Path, params: dict[str, Any]) -> DvcPipeline:
@@ -289,6 +296,8 @@ def _ignored(name: str, body: dict, notes: list[str]) -> list[str]:
         for entry in entries if isinstance(entries, list) else []:
             if isinstance(entry, dict) and len(entry) == 1 and isinstance(next(iter(entry.values())), dict):
                 for opt in next(iter(entry.values())):
+                    if opt == "persist":
+                        continue  # honoured: the out stays in place while the command runs
                     found.append(f"{DVC_FILE}: {key} option '{opt}' kept and ignored (a2f has no cache or remote of its own)")
             elif isinstance(entry, str) and re.match(r"^[a-z][a-z0-9+.-]*://", entry):
                 found.append(f"{DVC_FILE}: {key} URL entries (like '{entry}') kept and ignored (not workspace paths)")

@@ -77,6 +77,18 @@ def set_aside(root: Path, rel: str) -> None:
         os.replace(final, bak)
 
 
+def keep_aside(root: Path, rel: str) -> None:
+    """Copy an existing out aside and leave it in place (a persisted out: the cmd reads or extends it), so that a
+    failure can still put the previous one back."""
+    final = root / rel.rstrip("/")
+    bak = sibling(root, rel, BAK)
+    remove(bak)
+    if final.is_dir() and not final.is_symlink():
+        shutil.copytree(final, bak, symlinks=True)
+    elif final.exists() or final.is_symlink():
+        shutil.copy2(final, bak, follow_symlinks=False)
+
+
 def restore(root: Path, rel: str) -> None:
     """Put a set-aside out back, dropping whatever the failed stage left."""
     final = root / rel.rstrip("/")

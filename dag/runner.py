@@ -342,7 +342,7 @@ class Run:
             argv = None
         else:
             for out in item.outs:
-                fsutil.set_aside(self.root, out)
+                (fsutil.keep_aside if out in item.persist else fsutil.set_aside)(self.root, out)
                 (self.root / out.rstrip("/")).parent.mkdir(parents=True, exist_ok=True)
             outs = [str(self.root / o.rstrip("/")) for o in item.outs]
             argv = shlex.split(item.cmd)

@@ -50,7 +50,7 @@ class StageDef:
     foreach: Foreach | None
     desc: str = ""
     resources: Resources = Resources()
-    items: tuple["Item", ...] = ()  # foreach kind "resolved" (dvc.yaml's foreach/matrix): each instance as DVC resolves it
+    items: tuple["Item", ...] = ()  # dvc.yaml: each instance as DVC resolves it (foreach kind "resolved" for foreach/matrix)
     always_changed: bool = False  # dvc.yaml: every run reruns it
     frozen: bool = False  # dvc.yaml: never run
 
@@ -67,6 +67,7 @@ class Item:
     outs: tuple[str, ...]
     params: tuple[str, ...]
     resources: Resources = Resources()  # not in definition_hash: where an item runs never changes what it computes
+    persist: tuple[str, ...] = ()  # outs left in place while the cmd runs (dvc.yaml `persist: true`)
 
     @property
     def id(self) -> str:
@@ -307,12 +308,13 @@ def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:
     for name, instances in dvc.stages.items():
         items = tuple(Item(name, inst.key, None, inst.cmd,
                            tuple(norm_path(name, "deps", d) for d in inst.deps),
-                           tuple(norm_path(name, "outs", o) for o in inst.outs), tuple(inst.params)) for inst in instances)
+                           tuple(norm_path(name, "outs", o) for o in inst.outs), tuple(inst.params),
+                           persist=tuple(norm_path(name, "outs", o) for o in inst.persist)) for inst in instances)
         first = instances[0]
         union = lambda attr: tuple(dict.fromkeys(p for it in items for p in getattr(it, attr)))  # noqa: E731
         foreach = Foreach("resolved", values=tuple(str(it.key) for it in items)) if dvc.foreach[name] else None
         stages[name] = StageDef(name, None, first.cmd if foreach is None else None, union("deps"), union("outs"),
-                                union("params"), foreach, first.desc, items=items if foreach else (),
+                                union("params"), foreach, first.desc, items=items,
                                 always_changed=first.always_changed, frozen=first.frozen)
     return Pipeline(root=root, stages=stages, params=tree, overrides=applied, notes=dvc.notes, source=dvcfile.DVC_FILE)
 
@@ -365,11 +367,11 @@ def call_items(pipeline: Pipeline, stage: StageDef) -> list[str]:
 def expand(pipeline: Pipeline, stage: StageDef, globbed: dict[str, list[str]] | None = None) -> list[Item]:
     """The concrete items of a stage now (a glob foreach reads the workspace; `globbed` memoises its matches
     across stages for a reader that looks at one moment, as `a2f takes` does)."""
+    if stage.items:  # dvc.yaml: resolved as DVC resolves them
+        return list(stage.items)
     if stage.foreach is None:
         return [Item(stage.name, None, stage.call, stage.cmd and substitute_cmd(stage.cmd, None, pipeline.params),
                      stage.deps, stage.outs, stage.params, stage.resources)]
-    if stage.foreach.kind == "resolved":
-        return list(stage.items)
     if stage.foreach.kind == "glob":
         pattern = stage.foreach.pattern
         if globbed is None:

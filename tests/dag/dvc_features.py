@@ -151,6 +151,15 @@ stages:
           persist: false
           desc: a log
 """},
+    "persisted_and_plain_outs": {"yaml": """
+stages:
+  grow:
+    cmd: echo run >> grown.txt && echo run >> plain.txt
+    outs:
+      - grown.txt:
+          persist: true
+      - plain.txt
+""", "files": {"grown.txt": "old\n", "plain.txt": "old\n"}},
     "metrics_and_plots": {"yaml": """
 stages:
   evaluate:

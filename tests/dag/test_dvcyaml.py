@@ -117,6 +117,8 @@ def test_run_gives_dvc_outputs_and_never_touches_dvc_files(dvc_ws):
     assert (dvc_ws / "cold.txt").read_text() == "made before it was frozen\n"  # frozen: never run
     assert not (dvc_ws / "dvc.lock").exists() and not (dvc_ws / ".dvc").exists()
     assert _stale(dvc_ws) == ["always"]  # always_changed
+    a2f(dvc_ws, "run", "always", check=True)
+    assert (dvc_ws / "runs.txt").read_text() == "again\nagain\n"  # persist: true keeps the out while the cmd runs
 
 
 def test_param_changes_rerun_what_reads_them(dvc_ws):
