@@ -76,12 +76,13 @@ def _print_status(verdicts, verb: str) -> None:
 
 def cmd_status(args: argparse.Namespace) -> int:
     """Say which stages and items are stale, and why."""
-    from . import spec
     from .runner import status
 
-    for note in spec.load(_workspace(args), list(getattr(args, "set", []) or [])).notes:
+    notes: list[str] = []
+    verdicts = status(_workspace(args), _run_opts(args), notes)
+    for note in notes:
         print(f"note: {note}")
-    _print_status(status(_workspace(args), _run_opts(args)), "stale")
+    _print_status(verdicts, "stale")
     return 0
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import threading
@@ -92,16 +93,10 @@ class HashCache:
             return PathHash(rel, None)
         if not os.path.isdir(full):
             return PathHash(rel, self.file_hash(rel.rstrip("/"), st), st.st_size, 1)
-        listing = xxhash.xxh3_128()
-        size = 0
-        count = 0
         base = rel.rstrip("/")
-        for sub, fst in _walk(full, base, self.root):
-            digest = self.file_hash(sub, fst)
-            listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
-            size += fst.st_size
-            count += 1
-        return PathHash(rel, listing.hexdigest(), size, count)
+        files = walk(full, base, self.root)
+        digests = [(sub, self.file_hash(sub, fst)) for sub, fst in files]
+        return PathHash(rel, folder_hash(base, digests), sum(fst.st_size for _, fst in files), len(files))
 
     def save(self) -> None:
         """Persist the cache if anything changed (atomically)."""
@@ -122,14 +117,28 @@ class HashCache:
                 self._dirty = True
 
 
-def _walk(full: Path, rel: str, root: Path):
+def folder_hash(base: str, digests: list[tuple[str, str]]) -> str:
+    """A folder's hash from its files' (workspace-relative path, content hash), in walk order."""
+    listing = xxhash.xxh3_128()
+    for sub, digest in digests:
+        listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
+    return listing.hexdigest()
+
+
+@functools.lru_cache(maxsize=16)
+def _real_root(root: str) -> str:
+    return os.path.realpath(root)
+
+
+def walk(full: Path | str, rel: str, root: Path) -> list[tuple[str, os.stat_result]]:
     """(relative path, stat) of every file under a folder, sorted, skipping runner temp entries.
 
     Links to folders are followed only inside the workspace, and a link back into a folder already on
-    the way down is a loop: both are a one-line UserError naming the link.
+    the way down is a loop: both are a one-line UserError naming the link. Only links are resolved: a
+    plain folder's real path is its parent's plus its name.
     """
-    real_root = os.path.realpath(root)
-    stack = [(str(full), rel, (os.path.realpath(full),))]
+    real_root = _real_root(str(root))
+    stack: list[tuple[str, str, tuple[str, ...] | None]] = [(str(full), rel, None)]  # real paths found when needed
     found: list[tuple[str, os.stat_result]] = []
     while stack:
         path, relp, above = stack.pop()
@@ -139,7 +148,9 @@ def _walk(full: Path, rel: str, root: Path):
                     continue
                 sub = f"{relp}/{entry.name}"
                 if entry.is_dir():
-                    real = os.path.realpath(entry.path)
+                    if above is None:  # the top folder's real path, needed only once it has a folder inside
+                        above = (os.path.realpath(path),)
+                    real = os.path.realpath(entry.path) if entry.is_symlink() else os.path.join(above[-1], entry.name)
                     if entry.is_symlink():
                         if real != real_root and not real.startswith(real_root + os.sep):
                             raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)

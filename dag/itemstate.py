@@ -14,11 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import xxhash
 
 from . import failures
 from .codever import code_hash
-from .hashing import HashCache
+from .hashing import HashCache, folder_hash, walk
 from .lockfile import Lockfile
 from .spec import Item, Pipeline, expand
 
@@ -48,7 +47,7 @@ class _Peek(HashCache):
         except OSError:
             return None
         is_dir = stat.S_ISDIR(st.st_mode)
-        files = _files(full, base) if is_dir else [(base, st)]
+        files = walk(full, base, self.root) if is_dir else [(base, st)]
         if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or \
                 sum(f.st_size for _, f in files) != int(recorded.get("size", -1)):
             return False
@@ -59,7 +58,7 @@ class _Peek(HashCache):
             digests.append((sub, entry[3] if cached else None, fst.st_mtime_ns))
         if all(d is not None for _, d, _ in digests):  # every file's hash known: the exact answer
             if is_dir:
-                return _folder_hash(rel, [(sub, d) for sub, d, _ in digests]) == recorded.get("hash")
+                return folder_hash(base, [(sub, d) for sub, d, _ in digests]) == recorded.get("hash")
             return digests[0][1] == recorded.get("hash")
         return all(mtime <= since_ns for _, _, mtime in digests)  # nothing written since the entry's run
 
@@ -69,37 +68,6 @@ class _Peek(HashCache):
 
     def save(self) -> None:  # never writes
         return
-
-
-def _files(path: str, rel: str) -> list[tuple[str, os.stat_result]]:
-    """(relative path, stat) of the files under a folder, sorted, as the hash cache walks it (temp entries
-    skipped), without its link checks: a2f takes only reads stats."""
-    out: list[tuple[str, os.stat_result]] = []
-    stack = [(path, rel, 0)]
-    while stack:
-        here, relp, depth = stack.pop()
-        with os.scandir(here) as it:
-            for entry in it:
-                if entry.name.endswith((".a2f-tmp", ".a2f-old", ".a2f-bak")):
-                    continue
-                if entry.is_dir():
-                    if depth < 32:
-                        stack.append((entry.path, f"{relp}/{entry.name}", depth + 1))
-                else:
-                    try:
-                        out.append((f"{relp}/{entry.name}", entry.stat()))
-                    except FileNotFoundError:
-                        continue
-    out.sort(key=lambda pair: pair[0])
-    return out
-
-
-def _folder_hash(rel: str, digests: list[tuple[str, str]]) -> str:
-    listing = xxhash.xxh3_128()
-    base = rel.rstrip("/")
-    for sub, digest in digests:
-        listing.update(f"{sub[len(base) + 1:]}\0{digest}\n".encode())
-    return listing.hexdigest()
 
 
 @functools.lru_cache(maxsize=4096)

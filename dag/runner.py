@@ -186,9 +186,12 @@ def plan(root: Path, opts: Options, check_deps: bool = True) -> tuple[Pipeline, 
     return pipeline, graph, item_filter, G.select(graph, names, opts.single, opts.downstream)
 
 
-def status(root: Path, opts: Options) -> list[Verdict]:
-    """Stale items of the selected stages, with reasons, without running anything (missing deps named, not refused)."""
+def status(root: Path, opts: Options, notes: list[str] | None = None) -> list[Verdict]:
+    """Stale items of the selected stages, with reasons, without running anything (missing deps named, not refused);
+    `notes` receives what the pipeline file declares that a2f keeps and ignores."""
     pipeline, graph, item_filter, order = plan(root, opts, check_deps=False)
+    if notes is not None:
+        notes.extend(pipeline.notes)
     lock = Lockfile(root)
     cache = HashCache(root)
     verdicts: list[Verdict] = []
