@@ -1,9 +1,10 @@
 """a2f against DVC on a folder of real dvc.yaml files: does a2f accept what DVC accepts, with the same graph?
 
-Usage: python bench/dvc_compat.py DIR   (DIR holds one sub-folder per case: dvc.yaml, optionally params.yaml and the
-files its vars name). For each case, in a scratch copy: `dvc dag --dot` (after `dvc init --no-scm`) and
-`a2f dag --items`; prints one line per case (both accept and the instances and edges agree, or what differs) and
-the totals. Neither needs the pipeline's deps to exist.
+Usage: python bench/dvc_compat.py DIR   (DIR holds one sub-folder per case, each laid out as the repository it
+came from: its dvc.yaml files where they were, with the params and vars files they read). For each case, in a
+scratch copy of it: `dvc dag --dot` at its root (after `dvc init --no-scm`; DVC collects every dvc.yaml of the
+repository) and `a2f dag --items` at the root of another copy (also `dvc init`ed); prints one line per case (both accept and the instances and edges agree,
+or what differs) and the totals. Neither needs the pipeline's deps to exist.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def dvc_graph(ws: Path) -> tuple[set, set] | str:
 
 
 def a2f_graph(ws: Path) -> tuple[set, set] | str:
+    _dvc(ws, "init", "--no-scm", "-q")  # a repository as its team has it (a2f only sees that .dvc/ is there)
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.run([sys.executable, "-m", "dag.cli", "-C", str(ws), "dag", "--items"], capture_output=True,
                           text=True, env=env, timeout=120)
@@ -47,7 +49,7 @@ def a2f_graph(ws: Path) -> tuple[set, set] | str:
 def main() -> None:
     root = Path(sys.argv[1])
     tally = {"agree": 0, "both refuse": 0, "differ": 0}
-    for case in sorted(p for p in root.iterdir() if (p / "dvc.yaml").is_file()):
+    for case in sorted(p for p in root.iterdir() if p.is_dir() and any(p.rglob("dvc.yaml"))):
         with tempfile.TemporaryDirectory() as tmp:
             a, b = Path(tmp) / "a", Path(tmp) / "b"
             shutil.copytree(case, a)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import posixpath
 import re
 import shlex
@@ -25,7 +26,7 @@ TOP_KEYS = {"stages", "vars", "params", "metrics", "plots", "artifacts", "datase
 IGNORED_TOP = ("params", "metrics", "plots", "artifacts", "datasets")
 OUT_OPTIONS = {"cache", "persist", "remote", "push", "desc", "type", "labels", "meta", "checkpoint", "x", "y",
                "template", "title", "x_label", "y_label", "header"}
-_INTERP = re.compile(r"\$\{\s*([^}]*?)\s*\}")
+_INTERP = re.compile(r"(?<!\\)\$\{\s*([^}]*?)\s*\}")
 FILES_KEY = P.FILES_KEY
 
 
@@ -33,9 +34,39 @@ class DvcError(SpecError):
     """A dvc.yaml a2f cannot read; the message names the stage and key."""
 
 
+_ADDRESS = re.compile(r"^(?P<file>(?:.*/)?dvc\.yaml):(?P<name>.*)$")
+
+
+def address(file: str, name: str) -> str:
+    """DVC's name for a stage seen from the repository root: `name` in ./dvc.yaml, else `path/dvc.yaml:name`."""
+    return name if file == DVC_FILE else f"{file}:{name}"
+
+
+def file_of(stage: str) -> str:
+    """The dvc.yaml (workspace-relative) that declares the stage at this address."""
+    found = _ADDRESS.match(stage)
+    return found["file"] if found else DVC_FILE
+
+
 def _err(stage: str | None, key: str | None, msg: str) -> DvcError:
-    where = DVC_FILE + (f": stage '{stage}'" if stage else "") + (f": key '{key}'" if key else "")
+    """An error naming the file, stage and key; `stage` is an address (`path/dvc.yaml:` alone: the file's top)."""
+    file, name = DVC_FILE, stage
+    found = _ADDRESS.match(stage or "")
+    if found:
+        file, name = found["file"], found["name"] or None
+    where = file + (f": stage '{name}'" if name else "") + (f": key '{key}'" if key else "")
     return DvcError(f"{where}: {msg}")
+
+
+def _join(base: str, path: str, stage: str, key: str) -> str:
+    """`path` (relative to the workspace-relative folder `base`) relative to the workspace; refused outside it."""
+    if posixpath.isabs(path):
+        raise _err(stage, key, f"'{path}' is an absolute path; a2f keeps every path inside the workspace")
+    joined = posixpath.normpath(posixpath.join(base, path))
+    if joined == ".." or joined.startswith("../"):
+        raise _err(stage, key, f"'{path}' is outside the workspace (run a2f in the repository's root folder, "
+                               "where DVC bounds paths too)")
+    return joined
 
 
 @dataclass
@@ -79,21 +110,36 @@ def _lookup(ctx: dict[str, Any], expr: str, stage: str, key: str) -> Any:
     return node
 
 
-def _text(value: Any, in_cmd: bool) -> str:
+def _flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _text(value: Any, in_cmd: bool, stage: str, key: str) -> str:
+    """A value put into a string as DVC does: a mapping in cmd becomes `--key value` flags (nested keys dotted, true
+    a bare flag, false left out, a list its values after one flag); other lists and mappings are refused."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, dict) and in_cmd:  # DVC's dict unpacking: --key value per entry
+    if isinstance(value, dict) and in_cmd:
         parts = []
-        for k, v in value.items():
+        for k, v in _flatten(value).items():
             if isinstance(v, bool):
-                parts += [f"--{k}"] if v else [f"--no-{k}"]
-            elif isinstance(v, list):
-                parts += [f"--{k}", *(shlex.quote(str(x)) for x in v)]
+                parts += [f"--{k}"] if v else []
+            elif isinstance(v, (list, tuple)):
+                if any(isinstance(x, (list, tuple, dict)) for x in v):
+                    raise _err(stage, key, f"cannot put the nested list in '{k}' into a command")
+                parts += [f"--{k}", *(shlex.quote(x) if isinstance(x, str) else str(x) for x in v)] if v else []
             else:
-                parts += [f"--{k}", shlex.quote(str(v))]
+                parts += [f"--{k}", shlex.quote(v) if isinstance(v, str) else str(v)]
         return " ".join(parts)
     if isinstance(value, (dict, list)):
-        return json.dumps(value)
+        kind = "a mapping (only cmd takes one)" if isinstance(value, dict) else "a list"
+        raise _err(stage, key, f"cannot put {kind} into a string")
     return str(value)
 
 
@@ -103,7 +149,8 @@ def interpolate(value: Any, ctx: dict[str, Any], stage: str, key: str) -> Any:
         whole = _INTERP.fullmatch(value)
         if whole:
             return _lookup(ctx, whole.group(1), stage, key)
-        return _INTERP.sub(lambda m: _text(_lookup(ctx, m.group(1), stage, key), key == "cmd"), value)
+        text = _INTERP.sub(lambda m: _text(_lookup(ctx, m.group(1), stage, key), key == "cmd", stage, key), value)
+        return text.replace("\\${", "${")  # an escaped \${ is a literal ${
     if isinstance(value, list):
         return [interpolate(v, ctx, stage, key) for v in value]
     if isinstance(value, dict):
@@ -112,23 +159,32 @@ def interpolate(value: Any, ctx: dict[str, Any], stage: str, key: str) -> Any:
     return value
 
 
-def _read_vars_file(root: Path, spec: str, stage: str | None) -> dict[str, Any]:
+def _read_vars_file(root: Path, spec: str, stage: str, base: str = ".", key: str = "vars") -> dict[str, Any]:
+    """A vars or params file (`FILE` or `FILE:k1,k2`) relative to the folder `base`, as a mapping."""
     name, _, keys = spec.partition(":")
-    path = (root / name).resolve()
+    rel = _join(base, name, stage, key)
+    path = (root / rel).resolve()
     if not path.is_relative_to(root.resolve()):
-        raise _err(stage, "vars", f"'{name}' is outside the workspace")
+        raise _err(stage, key, f"'{name}' is outside the workspace (a link out of it)")
     if not path.is_file():
-        raise _err(stage, "vars", f"'{name}': no such file")
-    doc = json.loads(path.read_text(encoding="utf-8")) if name.endswith(".json") else P.load_yaml(path)
+        raise _err(stage, key, f"'{rel}': no such file")
+    if name.endswith(".json"):
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise _err(stage, key, f"'{rel}': invalid JSON ({str(exc).splitlines()[0]})") from None
+    else:
+        doc = P.load_yaml(path, rel)
     doc = doc or {}
     if not isinstance(doc, dict):
-        raise _err(stage, "vars", f"'{name}': expected a mapping")
+        raise _err(stage, key, f"'{rel}': expected a mapping")
     if keys:
         return {k: P.get(doc, k) for k in keys.split(",") if P.has(doc, k)}
     return doc
 
 
-def _vars(root: Path, raw: Any, stage: str | None, ctx: dict[str, Any]) -> dict[str, Any]:
+def _vars(root: Path, raw: Any, stage: str, ctx: dict[str, Any], base: str) -> dict[str, Any]:
+    """`ctx` with a `vars` list added: files (relative to `base`) and inline mappings, in order."""
     if raw is None:
         return ctx
     if not isinstance(raw, list):
@@ -136,9 +192,9 @@ def _vars(root: Path, raw: Any, stage: str | None, ctx: dict[str, Any]) -> dict[
     out = dict(ctx)
     for entry in raw:
         if isinstance(entry, str):
-            out.update(_read_vars_file(root, interpolate(entry, out, stage or "", "vars"), stage))
+            out.update(_read_vars_file(root, interpolate(entry, out, stage, "vars"), stage, base))
         elif isinstance(entry, dict):
-            out.update(interpolate(entry, out, stage or "", "vars"))
+            out.update(interpolate(entry, out, stage, "vars"))
         else:
             raise _err(stage, "vars", f"expected a file name or a mapping, got {entry!r}")
     return out
@@ -200,37 +256,34 @@ def _paths(name: str, key: str, raw: Any, wdir: str, persist: list[str] | None =
             raise _err(name, key, f"expected a path or {{path: options}}, got {entry!r}")
         if re.match(r"^[a-z][a-z0-9+.-]*://", entry):
             continue  # a URL (s3://, https://): not a workspace path; DVC's import/remote deps have no counterpart
-        out.append(posixpath.normpath(posixpath.join(wdir, entry)) + ("/" if entry.endswith("/") else ""))
+        out.append(_join(wdir, entry, name, key) + ("/" if entry.endswith("/") else ""))
         if keep and persist is not None:
             persist.append(out[-1])
     return out
 
 
 def _params(name: str, raw: Any, params: dict[str, Any], root: Path, wdir: str) -> list[str]:
-    """a2f param keys: `key` (params.yaml) or `FILE:key` / `FILE:` (all of another file)."""
+    """a2f param keys: `key` (the workspace's params.yaml) or `FILE:key` / `FILE:` (all of another file); a bare key
+    reads params.yaml in the stage's wdir, as DVC's do."""
     keys: list[str] = []
     if raw is not None and not isinstance(raw, list):
         raise _err(name, "params", "expected a list of keys and {file: [keys]}")
     for entry in raw or []:
         if isinstance(entry, str):
-            keys.append(entry)
-        elif isinstance(entry, dict):
-            for fname, sub in entry.items():
-                if sub is not None and not (isinstance(sub, list) and all(isinstance(k, str) for k in sub)):
-                    raise _err(name, "params", f"'{fname}': expected a list of keys, got {sub!r}")
-                fname = posixpath.normpath(posixpath.join(wdir, str(fname)))
-                if fname == "params.yaml":
-                    keys += [str(k) for k in sub or []] or sorted(k for k in params if k != FILES_KEY)
-                    continue
-                files = params.setdefault(FILES_KEY, {})
-                if fname not in files:
-                    path = root / fname
-                    if not path.is_file():
-                        raise _err(name, "params", f"'{fname}': no such params file")
-                    files[fname] = _read_vars_file(root, fname, name)
-                keys += [f"{fname}:{k}" for k in sub] if sub else [f"{fname}:"]
-        else:
+            entry = {"params.yaml": [entry]}
+        if not isinstance(entry, dict):
             raise _err(name, "params", f"expected a key or {{file: [keys]}}, got {entry!r}")
+        for fname, sub in entry.items():
+            if sub is not None and not (isinstance(sub, list) and all(isinstance(k, str) for k in sub)):
+                raise _err(name, "params", f"'{fname}': expected a list of keys, got {sub!r}")
+            fname = _join(wdir, str(fname), name, "params")
+            if fname == "params.yaml":
+                keys += [str(k) for k in sub or []] or sorted(k for k in params if k != FILES_KEY)
+                continue
+            files = params.setdefault(FILES_KEY, {})
+            if fname not in files and (root / fname).is_file():  # a missing file is said when the stage is checked
+                files[fname] = _read_vars_file(root, fname, name, key="params")
+            keys += [f"{fname}:{k}" for k in sub] if sub else [f"{fname}:"]
     return keys
 
 
@@ -243,16 +296,19 @@ def _cmd(name: str, raw: Any, wdir: str) -> str:
     return shlex.join(["sh", "-c", script])  # DVC runs cmd through a shell, in wdir
 
 
-def _resolve(root: Path, name: str, key: str | None, body: dict, ctx: dict[str, Any], params: dict) -> Instance:
-    ctx = _vars(root, body.get("vars"), name, ctx)
-    body = {k: v for k, v in body.items() if k != "vars"}
-    body = interpolate(body, ctx, name, "stage")
+def _resolve(root: Path, folder: str, name: str, key: str | None, body: dict, ctx: dict[str, Any],
+             params: dict) -> Instance:
+    """One instance: wdir (relative to the dvc.yaml's folder), then the stage's vars (relative to wdir), then the
+    rest interpolated, as DVC resolves a stage."""
+    raw_wdir = interpolate(body.get("wdir"), ctx, name, "wdir")
+    if raw_wdir is not None and not isinstance(raw_wdir, str):
+        raise _err(name, "wdir", f"expected a folder, got {raw_wdir!r}")
+    wdir = _join(folder, raw_wdir or ".", name, "wdir")
+    ctx = _vars(root, body.get("vars"), name, ctx, wdir)
+    body = {k: interpolate(v, ctx, name, str(k)) for k, v in body.items() if k != "vars"}
     unknown = sorted(set(body) - STAGE_KEYS)
     if unknown:
         raise _err(name, unknown[0], f"unknown key (DVC's stage keys: {', '.join(sorted(STAGE_KEYS))})")
-    wdir = posixpath.normpath(str(body.get("wdir") or "."))
-    if wdir.startswith("..") or wdir.startswith("/"):
-        raise _err(name, "wdir", f"'{wdir}' is outside the workspace")
     persist: list[str] = []
     outs = [p for k in ("outs", "metrics", "plots") for p in _paths(name, k, body.get(k), wdir, persist)]  # all outputs
     return Instance(name, key, _cmd(name, body.get("cmd"), wdir), _paths(name, "deps", body.get("deps"), wdir), outs,
@@ -260,37 +316,91 @@ def _resolve(root: Path, name: str, key: str | None, body: dict, ctx: dict[str, 
                     bool(body.get("always_changed")), bool(body.get("frozen")), persist)
 
 
+def find(root: Path) -> list[str]:
+    """Workspace-relative paths of every dvc.yaml under `root` (./dvc.yaml first, then sorted), as DVC collects a
+    repository's: hidden folders and what .dvcignore names are skipped."""
+    ignore = None
+    if (root / ".dvcignore").is_file():
+        import pathspec
+
+        lines = (root / ".dvcignore").read_text(encoding="utf-8", errors="replace").splitlines()
+        ignore = pathspec.GitIgnoreSpec.from_lines(lines)
+    found = []
+    for folder, dirs, files in os.walk(root):
+        rel = Path(folder).relative_to(root).as_posix()
+        keep = []
+        for d in dirs:
+            sub = d if rel == "." else f"{rel}/{d}"
+            if not d.startswith(".") and not (ignore and ignore.match_file(sub + "/")):
+                keep.append(d)
+        dirs[:] = sorted(keep)
+        if DVC_FILE in files:
+            path = DVC_FILE if rel == "." else f"{rel}/{DVC_FILE}"
+            if not (ignore and ignore.match_file(path)):
+                found.append(path)
+    return sorted(found, key=lambda f: (f != DVC_FILE, f))
+
+
 def load(root: Path, params: dict[str, Any]) -> DvcPipeline:
-    """Parse the workspace's dvc.yaml against the params tree (params.yaml, overrides applied)."""
-    doc = P.load_yaml(root / DVC_FILE)
+    """Parse every dvc.yaml of the workspace against the params tree (params.yaml, overrides applied); stages of
+    ./dvc.yaml keep their names, the others are `path/dvc.yaml:name`, as DVC names them from the root."""
+    pipe = DvcPipeline({}, params)
+    seen: set[str] = set()
+    for file in find(root):
+        _load_file(root, file, pipe, seen)
+    return pipe
+
+
+def _load_file(root: Path, file: str, pipe: DvcPipeline, seen: set[str]) -> None:
+    """Add one dvc.yaml's stages to `pipe`; its top-level vars and ${...} read its own folder's params.yaml."""
+    top = address(file, "") if file != DVC_FILE else None
+    doc = P.load_yaml(root / file, file)
+    if doc is None:
+        return  # an empty dvc.yaml declares nothing, as for DVC
     if not isinstance(doc, dict):
-        raise DvcError(f"{DVC_FILE}: expected a mapping with a 'stages' key")
-    notes = [f"{DVC_FILE}: top-level '{k}' kept and ignored (a2f has no counterpart)" for k in IGNORED_TOP if k in doc]
+        raise DvcError(f"{file}: expected a mapping with a 'stages' key")
     unknown = sorted(set(doc) - TOP_KEYS)
     if unknown:
-        raise DvcError(f"{DVC_FILE}: unknown top-level key '{unknown[0]}' (DVC's: {', '.join(sorted(TOP_KEYS))})")
-    ctx = _vars(root, doc.get("vars"), None, dict(params))
-    stages: dict[str, list[Instance]] = {}
-    foreach: dict[str, bool] = {}
+        raise DvcError(f"{file}: unknown top-level key '{unknown[0]}' (DVC's: {', '.join(sorted(TOP_KEYS))})")
+    _note(pipe, seen, file, [f"top-level '{k}' kept and ignored (a2f has no counterpart)" for k in IGNORED_TOP if k in doc])
+    folder = posixpath.dirname(file) or "."
+    ctx = dict(pipe.params) if folder == "." else _folder_params(root, folder, top)
+    ctx = _vars(root, doc.get("vars"), top or "", ctx, folder)
     raw = doc.get("stages") or {}
     if not isinstance(raw, dict):
-        raise DvcError(f"{DVC_FILE}: key 'stages': expected a mapping of stage names")
+        raise DvcError(f"{file}: key 'stages': expected a mapping of stage names")
     for name, body in raw.items():
+        name = address(file, str(name))
         if not isinstance(body, dict):
-            raise _err(str(name), None, "expected a mapping")
-        foreach[str(name)] = "foreach" in body or "matrix" in body
-        stages[str(name)] = [_resolve(root, str(name), key, b, c, params) for key, b, c in _instances(str(name), body, ctx)]
-        notes += _ignored(str(name), body.get("do", body), notes)
-    return DvcPipeline(stages, params, notes, foreach)
+            raise _err(name, None, "expected a mapping")
+        pipe.foreach[name] = "foreach" in body or "matrix" in body
+        instances = [_resolve(root, folder, name, key, b, c, pipe.params) for key, b, c in _instances(name, body, ctx)]
+        if instances:  # a foreach over nothing has no instances, as in DVC
+            pipe.stages[name] = instances
+        _note(pipe, seen, file, _ignored(body.get("do", body)))
 
 
-def _ignored(name: str, body: dict, notes: list[str]) -> list[str]:
-    """Notes (once per kind) for stage keys and out options a2f keeps but does not act on."""
+def _folder_params(root: Path, folder: str, top: str | None) -> dict[str, Any]:
+    """The params.yaml beside a sub-folder's dvc.yaml, for its ${...} (empty when there is none)."""
+    path = f"{folder}/params.yaml"
+    return _read_vars_file(root, path, top or "", key="params") if (root / path).is_file() else {}
+
+
+def _note(pipe: DvcPipeline, seen: set[str], file: str, kinds: list[str]) -> None:
+    """Say each kind of ignored key once, naming the first file it was seen in."""
+    for kind in kinds:
+        if kind not in seen:
+            seen.add(kind)
+            pipe.notes.append(f"{file}: {kind}")
+
+
+def _ignored(body: dict) -> list[str]:
+    """Kinds of stage keys and out options a2f keeps but does not act on, in one stage body."""
     found: list[str] = []
     if not isinstance(body, dict):
         return found
     if "meta" in body:
-        found.append(f"{DVC_FILE}: stage key 'meta' kept and ignored")
+        found.append("stage key 'meta' kept and ignored")
     for key in ("outs", "deps", "metrics", "plots"):
         entries = body.get(key)
         for entry in entries if isinstance(entries, list) else []:
@@ -298,7 +408,7 @@ def _ignored(name: str, body: dict, notes: list[str]) -> list[str]:
                 for opt in next(iter(entry.values())):
                     if opt == "persist":
                         continue  # honoured: the out stays in place while the command runs
-                    found.append(f"{DVC_FILE}: {key} option '{opt}' kept and ignored (a2f has no cache or remote of its own)")
+                    found.append(f"{key} option '{opt}' kept and ignored (a2f has no cache or remote of its own)")
             elif isinstance(entry, str) and re.match(r"^[a-z][a-z0-9+.-]*://", entry):
-                found.append(f"{DVC_FILE}: {key} URL entries (like '{entry}') kept and ignored (not workspace paths)")
-    return [n for i, n in enumerate(found) if n not in notes and n not in found[:i]]
+                found.append(f"{key} URL entries (like '{entry}') kept and ignored (not workspace paths)")
+    return found

@@ -14,19 +14,20 @@ from .errors import SpecError
 _MISSING = object()
 
 
-def load_yaml(path: Path) -> Any:
-    """Parse one YAML file safely, turning syntax errors into a one-line SpecError."""
+def load_yaml(path: Path, shown: str | None = None) -> Any:
+    """Parse one YAML file safely, turning syntax errors into a one-line SpecError naming it (`shown`, or its name)."""
+    shown = shown or path.name
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise SpecError(f"{path.name}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise SpecError(f"{shown}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise SpecError(f"{path.name}:{where}: invalid YAML: {problem}") from None
+        raise SpecError(f"{shown}:{where}: invalid YAML: {problem}") from None
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:

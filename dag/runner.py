@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import posixpath
 import shlex
 import signal
 import sys
@@ -68,6 +69,15 @@ def resolve_targets(pipeline: Pipeline, targets: list[str]) -> tuple[list[str], 
     items: dict[str, set[str]] = {}
     for target in targets:
         name, sep, key = target.partition("@")
+        if name not in pipeline.stages and pipeline.source == "dvc.yaml" and not sep and \
+                posixpath.basename(name) == "dvc.yaml":  # all stages of one dvc.yaml, as `dvc repro FILE`
+            from .dvcfile import file_of
+
+            whole = [s for s in pipeline.stages if file_of(s) == posixpath.normpath(name)]
+            if not whole:
+                raise SpecError(f"{name}: no stages of a dvc.yaml there")
+            names += [s for s in whole if s not in names]
+            continue
         if name not in pipeline.stages:
             hint = P.closest(name, {s: None for s in pipeline.stages})
             raise SpecError(f"unknown stage '{name}'{hint} (stages: {', '.join(pipeline.stages)})")

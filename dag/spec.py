@@ -254,8 +254,8 @@ def substitute(text: str, item: str | None, params: dict[str, Any] | None = None
 def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
     """Read and validate pipelines.yaml and params.yaml under `root`."""
     path = root / PIPELINE_FILE
-    if not path.is_file() and (root / "dvc.yaml").is_file():
-        return _load_dvc(root, overrides)
+    if not path.is_file() and ((root / "dvc.yaml").is_file() or (root / ".dvc").is_dir()):
+        return _load_dvc(root, overrides)  # a DVC repository: every dvc.yaml in it
     if not path.is_file():
         raise SpecError(f"{path}: no pipelines.yaml here (use -C WORKSPACE, or 'a2f init DIR')")
     doc = P.load_yaml(path)

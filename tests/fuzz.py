@@ -239,9 +239,11 @@ def dvc_yaml(draw) -> str:
         for key in draw(st.lists(st.sampled_from(DVC_STAGE_KEYS), max_size=2, unique=True)):
             target[key] = draw(st.one_of(yaml_value, st.sampled_from(
                 ["${xs}", "${nope}", "${p}", "${xs[9]}", "../..", "/abs", [{"a": None}], {"a": []}, ["${item.zz}"],
-                 [{"missing.yaml": None}], ["vars.yaml:nokey"], ["nofile.yaml"]])))
+                 [{"missing.yaml": None}], ["vars.yaml:nokey"], ["nofile.yaml"], ["bad.json"], "echo ${d}",
+                 "echo \\${x} ${d.n}", "../in", ["../../x"], [{"../params.yaml": ["p.a"]}]])))
         stages[draw(st.text(min_size=0, max_size=6)) if draw(st.integers(0, 5)) == 0 else f"s{i}"] = body
-    doc = {"stages": stages, "vars": [{"xs": ["a", "b"]}, "vars.yaml"]} if draw(st.integers(0, 8)) else draw(yaml_value)
+    doc = {"stages": stages, "vars": [{"xs": ["a", "b"], "d": {"n": [1, [2]], "t": True}}, "vars.yaml"]} \
+        if draw(st.integers(0, 8)) else draw(yaml_value)
     if isinstance(doc, dict) and draw(st.integers(0, 3)) == 0:
         doc[draw(st.sampled_from(["artifacts", "metrics", "plots", "datasets", "params", "vars", "bogus"]))] = draw(yaml_value)
     text = yaml.safe_dump(doc, allow_unicode=True)
@@ -251,7 +253,8 @@ def dvc_yaml(draw) -> str:
 
 
 def read_dvc(tmp: Path, text: str) -> None:
-    """What `a2f status` reads in a DVC workspace: dvc.yaml, params.yaml, vars and params files, every item."""
+    """What `a2f status` reads in a DVC repository: the text as ./dvc.yaml and as sub/dvc.yaml (paths relative to
+    sub/, its own params.yaml), params.yaml, vars and params files, every item."""
     import shutil
 
     from dag import spec
@@ -264,6 +267,12 @@ def read_dvc(tmp: Path, text: str) -> None:
         (ws / "extra.yaml").write_text("q: 3\n")
         (ws / "in").mkdir()
         (ws / "in" / "a").write_text("x")
+        (ws / "bad.json").write_text("{nope")
+        (ws / ".dvc").mkdir()
+        (ws / "sub" / "in").mkdir(parents=True)
+        for name in ("dvc.yaml", "vars.yaml", "extra.yaml", "bad.json"):
+            (ws / "sub" / name).write_bytes((ws / name).read_bytes())
+        (ws / "sub" / "params.yaml").write_text("p: {a: 4}\nxs: [c]\n")
         pipeline = spec.load(ws)
         for stage in pipeline.stages.values():
             spec.expand(pipeline, stage)

@@ -1,7 +1,8 @@
 """dvc.yaml files written for a2f's DVC feature suite: one per feature, and a few combining many.
 
-Each entry: the dvc.yaml text, the files the workspace starts with, and a params change with the stages
-(instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
+Each entry: the text of ./dvc.yaml (None: the repository has none at its root), the files the workspace starts
+with (more dvc.yaml files among them: DVC's repository of several pipelines), and a params change with the
+stages (instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
 can both run them.
 """
 
@@ -255,4 +256,68 @@ stages:
 """, "files": {"shared.yaml": "who: world\n", "up/.keep": "", "fit/.keep": ""},
         "change": ("params.yaml", "train:\n  lr: 0.5\n  epochs: 2\nprep:\n  factor: 2\nnames: [a, b]\n"),
         "rerun": ["fit@1-a", "fit@1-b", "fit@2-a", "fit@2-b"]},
+    "wdir_params_and_vars": {"yaml": """
+stages:
+  tune:
+    wdir: conf
+    vars:
+      - local.yaml
+    cmd: echo ${depth} > ../tuned.txt
+    params: [lr]
+    outs: [../tuned.txt]
+""", "files": {"conf/params.yaml": "lr: 0.3\n", "conf/local.yaml": "depth: 7\n"},
+        "change": ("conf/params.yaml", "lr: 0.4\n"), "rerun": ["tune"]},
+    "repository_of_pipelines": {"yaml": """
+stages:
+  base:
+    cmd: cat data/a.txt > base.txt
+    deps: [data/a.txt]
+    outs: [base.txt]
+""", "files": {
+        "sub/params.yaml": "scale: 3\nnames: [x, y]\n",
+        "sub/dvc.yaml": """
+stages:
+  use:
+    cmd: cat ../base.txt > used.txt && echo ${scale} >> used.txt
+    deps: [../base.txt]
+    params: [scale]
+    outs: [used.txt]
+  each:
+    foreach: ${names}
+    do:
+      wdir: ..
+      cmd: cat sub/used.txt > each_${item}.txt
+      deps: [sub/used.txt]
+      outs:
+        - each_${item}.txt
+""",
+        "deep/er/dvc.yaml": """
+stages:
+  last:
+    wdir: ../..
+    cmd: cat each_x.txt each_y.txt > last.txt
+    deps: [each_x.txt, each_y.txt]
+    outs: [last.txt]
+"""}, "change": ("sub/params.yaml", "scale: 4\nnames: [x, y]\n"), "rerun": ["sub/dvc.yaml:use"]},
+    "pipelines_folder_and_dvcignore": {"yaml": None, "files": {
+        "pipelines/dvc.yaml": """
+stages:
+  make:
+    wdir: ..
+    cmd: tr a-z A-Z < data/b.txt > made.txt
+    deps: [data/b.txt]
+    params: [prep.factor]
+    outs: [made.txt]
+""",
+        ".dvcignore": "scratch/\n",
+        "scratch/dvc.yaml": "stages:\n  never:\n    cmd: echo no > never.txt\n    outs: [never.txt]\n"},
+        "change": ("params.yaml", PARAMS.replace("factor: 2", "factor: 5")), "rerun": ["pipelines/dvc.yaml:make"]},
+    "cmd_dict_unpacking_and_escapes": {"yaml": """
+vars:
+  - args: {lr: 0.1, fast: true, slow: false, name: two words, sizes: [1, 2], nested: {depth: 3}}
+stages:
+  flags:
+    cmd: echo ${args} '\\${not_a_var}' > flags.txt
+    outs: [flags.txt]
+"""},
 }

@@ -32,7 +32,9 @@ def _workspace(root: Path, name: str) -> Path:
     for rel, text in {**INPUTS, **feature.get("files", {})}.items():
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         (root / rel).write_text(text)
-    (root / "dvc.yaml").write_text(textwrap.dedent(feature["yaml"]).lstrip())
+    if feature["yaml"] is not None:
+        (root / "dvc.yaml").write_text(textwrap.dedent(feature["yaml"]).lstrip())
+    (root / ".dvc").mkdir(exist_ok=True)  # a repository's root, as `dvc init` leaves it (a2f only looks for it)
     return root
 
 
@@ -64,18 +66,18 @@ def _dvc_changed(exe: str, ws: Path) -> set[str]:
 
 def _a2f_changed(ws: Path) -> set[str]:
     lines = a2f(ws, "status", check=True).stdout.splitlines()
-    return {line.split(":")[0] for line in lines if ": " in line and not line.startswith("note:") and "(maybe)" not in line}
+    return {line.split(": ")[0] for line in lines if ": " in line and not line.startswith("note:") and "(maybe)" not in line}
 
 
 @pytest.mark.parametrize("name", sorted(FEATURES))
 def test_feature_matches_dvc(dvc, tmp_path, name):
     ours, theirs = _workspace(tmp_path / "a2f", name), _workspace(tmp_path / "dvc", name)
-    _dvc(dvc, theirs, "init", "--no-scm", "-q")
+    _dvc(dvc, theirs, "init", "--no-scm", "-q", "-f")
     assert _a2f_graph(ours) == _dvc_graph(dvc, theirs)
-    _dvc(dvc, theirs, "repro", "-q")
+    _dvc(dvc, theirs, "repro", "-q", "--all-pipelines")
     a2f(ours, "run", check=True)
     assert _outputs(ours) == _outputs(theirs)
-    assert not (ours / "dvc.lock").exists() and not (ours / ".dvc").exists()
+    assert not list(ours.rglob("dvc.lock")) and not list((ours / ".dvc").iterdir())
     change = FEATURES[name].get("change")
     if change:
         for ws in (ours, theirs):

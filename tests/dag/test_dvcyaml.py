@@ -52,7 +52,7 @@ stages:
       - ../out/a.txt
       - ../out/b.txt
     params:
-      - train.lr
+      - ../params.yaml: [train.lr]
       - ../other.yaml: [model.depth]
     outs:
       - ../model.txt
