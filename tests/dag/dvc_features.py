@@ -1,7 +1,7 @@
 """dvc.yaml files written for a2f's DVC feature suite: one per feature, and a few combining many.
 
 Each entry: the text of ./dvc.yaml (None: the repository has none at its root), the files the workspace starts
-with (more dvc.yaml files among them: DVC's repository of several pipelines), and a params change with the
+with (more dvc.yaml files among them: DVC's repository of several pipelines), and a params or dep change with the
 stages (instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
 can both run them.
 """
@@ -18,7 +18,7 @@ stages:
     cmd: cat data/a.txt > out.txt
     deps: [data/a.txt]
     outs: [out.txt]
-"""},
+""", "change": ("data/a.txt", "ALPHA\n"), "rerun": ["copy"]},
     "foreach_list": {"yaml": """
 stages:
   up:
@@ -33,7 +33,7 @@ stages:
     cmd: cat up_a.txt up_b.txt > joined.txt
     deps: [up_a.txt, up_b.txt]
     outs: [joined.txt]
-"""},
+""", "change": ("data/b.txt", "bravo\n"), "rerun": ["up@b"]},
     "foreach_dict": {"yaml": """
 stages:
   size:
@@ -140,7 +140,7 @@ stages:
     cmd: cat sub/made.txt > outer.txt
     deps: [sub/made.txt]
     outs: [outer.txt]
-""", "files": {"sub/.keep": ""}},
+""", "files": {"sub/.keep": ""}, "change": ("data/a.txt", "a, changed\n"), "rerun": ["inner"]},
     "outs_with_options": {"yaml": """
 stages:
   keep:

@@ -1,5 +1,6 @@
 """The DVC feature suite against DVC itself: `a2f dag --items` lists DVC's stages and edges, `a2f run` makes what
-`dvc repro` makes, and a params change reruns what `dvc status` says changed (DVC is in the dev extra)."""
+`dvc repro` makes, and a params or dep change reruns what `dvc status` says changed, making the same files again
+(DVC is in the dev extra)."""
 
 from __future__ import annotations
 
@@ -84,3 +85,6 @@ def test_feature_matches_dvc(dvc, tmp_path, name):
             (ws / change[0]).write_text(change[1])
         always = {s for s in _a2f_changed(ours) if s in ("stamp",)}
         assert _a2f_changed(ours) - always == set(FEATURES[name]["rerun"]) == _dvc_changed(dvc, theirs) - always
+        _dvc(dvc, theirs, "repro", "-q", "--all-pipelines")
+        a2f(ours, "run", check=True)
+        assert _outputs(ours) == _outputs(theirs)  # the rerun makes what DVC's makes
