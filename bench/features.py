@@ -1,7 +1,10 @@
 """MFCC windows per second: one vectorised pass over a take vs each 2.13 s window on its own (the paper's way).
 
 Usage: python bench/features.py [--seconds S]
-Both paths run in this process on the same real speech; the ratio is the figure to read.
+Both paths run in this process on the same real speech; the ratio is the figure to read. The baseline is
+per-window extraction as the paper describes it: for each video frame, the MFCCs of its own 64-frame (2.13 s)
+window computed from that window's audio, so every feature frame is recomputed for each of the 64 windows it
+falls in. The whole-take pass computes each feature frame once and serves windows as views into it.
 """
 
 from __future__ import annotations
@@ -64,6 +67,9 @@ def main() -> None:
     rate_whole = k / whole
     rate_single = 1 / single
     print(f"audio: {len(y) / 44100:.0f} s, {k} video frames, {p.dim} features x {p.window_frames} frames per window")
+    print(f"baseline: each window on its own, as the paper extracts them: the {p.window_frames} feature frames of a "
+          f"window computed from its {p.window_frames * SAMPLES_PER_FRAME / 44100:.2f} s of audio, so every feature frame "
+          f"is recomputed {p.window_frames} times (once per window it falls in); the whole-take pass computes each once")
     print(f"whole-take vectorised : {rate_whole:10.0f} windows/s ({1000 / rate_whole:.4f} ms per window)")
     print(f"each window separately: {rate_single:10.0f} windows/s ({1000 * single:.3f} ms per window; paper: 0.52 ms)")
     print(f"ratio: {rate_whole / rate_single:.0f}x (target >= 50x); batch of 1000 windows {batch.nbytes / 1e6:.1f} MB")

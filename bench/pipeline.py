@@ -2,13 +2,16 @@
 then one more take added, and the time to bring the shards up to date against that full build.
 
 Usage: python bench/pipeline.py [--scale 1.0] [-j 2]
-Scale 1.0 is the paper's corpus: 15 min for each of F1-F4 and 30 min for each of M1-M2, in one-minute
-takes (audio and solver output only: video does not enter these stages). Capture is run first and not timed.
+Scale 1.0 is the paper's take counts: 15 takes for each of F1-F4 and 30 for each of M1-M2 (audio and solver output
+only: video does not enter these stages). The simulated takes last about 46 s, not a minute, so the session hours
+and the real-time factor are computed from the takes' true durations (frames on the 30 FPS grid in their align
+reports). Capture is run first and not timed.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import subprocess
 import sys
@@ -38,8 +41,9 @@ def main() -> None:
         proc = subprocess.run([*a2f, "run", "shard", "-j", str(args.jobs), *sets], check=True, capture_output=True,
                               text=True, cwd=REPO)
         wall = time.perf_counter() - t0
-        hours = len(takes) / 60
-        print(f"{len(takes)} one-minute takes ({hours:.2f} h of session), -j {args.jobs}")
+        frames = sum(json.loads(p.read_text())["frames"] for p in (ws / "aligned").glob("*/*/align_report.json"))
+        hours = frames / 30 / 3600  # the takes' true durations, not their count
+        print(f"{len(takes)} takes ({hours:.2f} h of session, {hours * 3600 / len(takes):.0f} s a take), -j {args.jobs}")
         print("\n".join(line for line in proc.stderr.splitlines() if re.match(r"^(stage|import|align|features|shard|total)\b", line)))
         print(f"capture (simulate + replay, not counted): {capture_s:.1f} s")
         print(f"import + align + features + shard: {wall:.1f} s = {wall / hours:.0f} s per hour of session, "

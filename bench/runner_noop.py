@@ -1,13 +1,15 @@
-"""No-op `a2f run` / `a2f status` on a 10,000-file, 1 GB workspace, against hashing every file.
+"""No-op `a2f run` / `a2f status` on workspaces of 10,000 to 100,000 files, against hashing every file and DVC.
 
-Usage: python bench/runner_noop.py [--files N] [--mb M] [--dir DIR]
-Prints seconds and ratios, measured in this one process run; DVC is measured too when `dvc` is on PATH.
+Usage: python bench/runner_noop.py [--files 10000,30000,100000] [--kb 10] [--dir DIR] [--out FILE]
+For each size: files of KB kilobytes in 100 folders, one stage depending on the folder; prints seconds and ratios
+measured in this one process run; DVC (`dvc status`, `dvc repro`) is measured on a copy when `dvc` is on PATH.
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import os
 import shutil
 import statistics
@@ -31,9 +33,9 @@ NOOP = """def count(params, ctx):
 """
 
 
-def make_workspace(root: Path, files: int, total_mb: int) -> None:
-    """Write `files` files of random bytes, `total_mb` MB in all, in 100 folders."""
-    size = total_mb * 1_000_000 // files
+def make_workspace(root: Path, files: int, kb: int) -> None:
+    """Write `files` files of `kb` kilobytes of random bytes in 100 folders."""
+    size = kb * 1000
     block = os.urandom(size + 4096)
     for i in range(files):
         d = root / "data" / f"d{i % 100:03d}"
@@ -74,22 +76,15 @@ def hash_all(root: Path, algo: str) -> float:
     return time.perf_counter() - t0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--files", type=int, default=10_000)
-    ap.add_argument("--mb", type=int, default=1000)
-    ap.add_argument("--dir", default=None, help="where to build the workspace (default: a temp folder)")
-    args = ap.parse_args()
-    base = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="a2f-bench-"))
-    ws = base / "ws"
+def measure(base: Path, files: int, kb: int) -> list[tuple[str, float]]:
+    """Rows of (what, seconds) for one workspace size."""
+    ws = base / f"ws-{files}"
     shutil.rmtree(ws, ignore_errors=True)
     ws.mkdir(parents=True)
-    print(f"workspace: {ws} ({args.files} files, {args.mb} MB)")
-    make_workspace(ws, args.files, args.mb)
+    make_workspace(ws, files, kb)
     a2f = [sys.executable, "-m", "dag.cli", "-C", str(ws)]
     env_ok = subprocess.run([*a2f, "run"], cwd=REPO, capture_output=True, text=True, env=ENV)
     assert env_ok.returncode == 0, env_ok.stderr
-
     md5 = min(hash_all(ws, "md5") for _ in range(2))
     xxh = min(hash_all(ws, "xxh3") for _ in range(2))
     cache = ws / ".a2f" / "hashcache.json"
@@ -103,24 +98,14 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
         return statistics.median(times)
 
-    cold_status = cold("status")
-    cold_run = cold("run")
-    warm_status = timed([*a2f, "status"], REPO)
-    warm_run = timed([*a2f, "run"], REPO)
-    startup = timed([sys.executable, "-c", "pass"], REPO)
-
-    rows = [
-        ("md5 of every file (page cache)", md5),
-        ("xxh3 of every file (page cache)", xxh),
-        ("python startup alone", startup),
-        ("a2f status, cold hash cache", cold_status),
-        ("a2f run no-op, cold hash cache", cold_run),
-        ("a2f status, warm hash cache", warm_status),
-        ("a2f run no-op, warm hash cache", warm_run),
-    ]
-    dvc = shutil.which("dvc")
-    if dvc:
-        dws = base / "dvc"
+    rows = [("md5 of every file (page cache)", md5), ("xxh3 of every file (page cache)", xxh),
+            ("python startup alone", timed([sys.executable, "-c", "pass"], REPO)),
+            ("a2f status, cold hash cache", cold("status")), ("a2f run no-op, cold hash cache", cold("run")),
+            ("a2f status, warm hash cache", timed([*a2f, "status"], REPO)),
+            ("a2f run no-op, warm hash cache", timed([*a2f, "run"], REPO))]
+    dvc = shutil.which("dvc") or str(Path(sys.executable).with_name("dvc"))
+    if Path(dvc).is_file():
+        dws = base / f"dvc-{files}"
         shutil.rmtree(dws, ignore_errors=True)
         shutil.copytree(ws / "data", dws / "data")
         (dws / "noop.py").write_text("import pathlib,sys\npathlib.Path('count.txt').write_text('x')\n")
@@ -132,17 +117,38 @@ def main() -> None:
         rows.append(("dvc repro, first run", time.perf_counter() - t0))
         rows.append(("dvc status, warm", timed([dvc, "status"], dws, 3)))
         rows.append(("dvc repro no-op, warm", timed([dvc, "repro"], dws, 3)))
-    width = max(len(r[0]) for r in rows)
-    print(f"{'measure'.ljust(width)}  seconds  vs md5-all")
-    for name, secs in rows:
-        print(f"{name.ljust(width)}  {secs:7.3f}  {secs / md5:8.3f}x")
-    print(f"warm no-op run is {md5 / warm_run:.1f}x faster than md5 of all files; target < 0.25 s: "
-          f"{'met' if warm_run < 0.25 else 'NOT met'} ({warm_run:.3f} s)")
-    if dvc:
-        dvc_noop = rows[-1][1]
-        print(f"vs dvc repro no-op: {dvc_noop / warm_run:.1f}x")
-    if not args.dir:
-        shutil.rmtree(base, ignore_errors=True)
+        shutil.rmtree(dws, ignore_errors=True)
+    shutil.rmtree(ws, ignore_errors=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--files", default="10000,30000,100000", help="workspace sizes, comma-separated file counts")
+    ap.add_argument("--kb", type=int, default=10, help="kilobytes per file")
+    ap.add_argument("--dir", default=None, help="where to build the workspaces (default: a temp folder)")
+    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "runner_noop.json"))
+    args = ap.parse_args()
+    base = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="a2f-bench-"))
+    results = {}
+    for files in (int(n) for n in args.files.split(",")):
+        rows = measure(base, files, args.kb)
+        results[files] = dict(rows)
+        md5, by = rows[0][1], dict(rows)
+        width = max(len(r[0]) for r in rows)
+        print(f"{files} files of {args.kb} kB ({files * args.kb / 1e6:.1f} GB)")
+        print(f"  {'measure'.ljust(width)}  seconds  vs md5-all")
+        for name, secs in rows:
+            print(f"  {name.ljust(width)}  {secs:7.3f}  {secs / md5:8.3f}x")
+        noop = by["a2f run no-op, warm hash cache"]
+        line = f"  warm no-op run {noop:.3f} s ({'under' if noop < 1 else 'NOT under'} 1 s)"
+        if "dvc status, warm" in by:
+            line += (f"; dvc status {by['dvc status, warm'] / by['a2f status, warm hash cache']:.1f}x a2f status, "
+                     f"dvc repro no-op {by['dvc repro no-op, warm'] / noop:.1f}x a2f run no-op")
+        print(line, flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"kb_per_file": args.kb, "results": results}, indent=1) + "\n")
+    shutil.rmtree(base, ignore_errors=True) if not args.dir else None
 
 
 if __name__ == "__main__":

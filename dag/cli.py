@@ -137,6 +137,17 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class _Version(argparse.Action):
+    """--version, looked up only when asked for (reading the installed metadata costs 40 ms of every command)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        print(f"a2f {_version()}")
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with usage errors on one line (the usage itself is one `-h` away)."""
 
@@ -152,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "held by another run;\n  130 interrupted (previous outputs kept)\n"
                             "example:\n  a2f init studio && a2f -C studio run -j 2 && a2f -C studio takes")
     parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
-    parser.add_argument("--version", action="version", version=f"a2f {_version()}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("init", help="write a new workspace")

@@ -99,3 +99,17 @@ def write_bytes(path: Path, data: bytes, sync: bool = True) -> None:
 def write_text(path: Path, text: str, sync: bool = True) -> None:
     """Write UTF-8 `text` (newlines as given) to `path` durably and atomically."""
     write_bytes(path, text.encode("utf-8"), sync=sync)
+
+
+def append_line(path: Path, line: str) -> None:
+    """Append one line to a journal durably: written whole or, if torn by a crash, recognisable as the last line."""
+    path = Path(path)
+    new = not path.exists()
+    if new:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "ab") as fh:
+        fh.write((line.rstrip("\n") + "\n").encode("utf-8"))
+        fh.flush()
+        os.fsync(fh.fileno())
+    if new:
+        sync_dir(path.parent)

@@ -2,7 +2,7 @@
 time this process passes POINT (bench/faults.py; unset, every point is a no-op costing one dict lookup).
 
 Points: `hash` (hashing a dep or out), `commit` (outs renamed into place, lock entry not yet written),
-`locked` (just after a lock write), `start:STAGE` (a worker starting an item), `progress:STAGE` (an item
+`locked` (just after an item's lock entry was journaled), `start:STAGE` (a worker starting an item), `progress:STAGE` (an item
 reporting progress, i.e. in the middle of its work).
 """
 

@@ -1,21 +1,29 @@
-"""pipelines.lock: what each stage and item last ran with (DVC-lock-like YAML), written atomically."""
+"""pipelines.lock: what each stage and item last ran with (DVC-lock-like YAML), written atomically.
+
+A run records each finished item at once in a journal (`.a2f/lock.journal`, one JSON line, fsynced: constant
+cost per item) and rewrites the whole YAML when a stage ends, every 30 s, and when the run ends; every reader of
+the lock applies the journal, so an item is never lost to a crash and the run's cost stays linear in its items.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from .errors import SpecError
+from . import durable
 from .fsutil import atomic_write_bytes
 
 LOCK_FILE = "pipelines.lock"
 SCHEMA = 1
 VOLATILE = ("finished", "duration_s")  # fields that differ between identical runs
 MIRROR = Path(".a2f") / "lock.json"  # the lock as JSON, keyed by the lock's stat: read ~20x faster than the YAML
+JOURNAL = Path(".a2f") / "lock.journal"  # entries recorded since the YAML was last written, keyed by its stat
 
 
 def _sig(st: os.stat_result) -> list[int]:
@@ -75,9 +83,13 @@ class Lockfile:
         self.root = root
         self.path = root / LOCK_FILE
         self.stages: dict[str, dict[str, dict[str, Any]]] = {}
+        self._base: list[int] | None = None  # the stat of the YAML the journal builds on (None: no lock file yet)
+        self._journal_lines = 0
+        self.saved_at = time.monotonic()  # when the YAML was last written by this process (or read)
         try:
             st = self.path.stat()
         except OSError:
+            self._replay()
             return
         doc = _read_mirror(root, st)
         if doc is None:
@@ -94,6 +106,8 @@ class Lockfile:
                 self.stages[name] = {str(k): v for k, v in (body["items"] or {}).items()}
             elif isinstance(body, dict):
                 self.stages[name] = {"": body}
+        self._base = _sig(st)
+        self._replay()
 
     def get(self, stage: str, key: str | None) -> dict[str, Any] | None:
         """The entry of one item, or None."""
@@ -105,6 +119,45 @@ class Lockfile:
         if not foreach:
             items.clear()
         items[key or ""] = entry
+
+    def _replay(self) -> None:
+        """Apply the journal's entries that build on this YAML (a torn last line is a crash mid-append: skipped)."""
+        try:
+            lines = (self.root / JOURNAL).read_bytes().splitlines()
+        except OSError:
+            return
+        for raw in lines:
+            try:
+                rec = json.loads(raw)
+            except ValueError:
+                break
+            if not isinstance(rec, dict) or rec.get("base") != self._base:
+                return  # written against an older YAML, which a later save already holds
+            if rec.get("op") == "set":
+                self.set(rec["stage"], rec["key"], rec["entry"], rec["foreach"])
+            elif rec.get("op") == "drop":
+                self.drop(rec["stage"], rec["key"])
+            self._journal_lines += 1
+
+    def record(self, stage: str, key: str | None, entry: dict[str, Any], foreach: bool) -> bool:
+        """Set an item's entry and journal it durably at once; False when the entry cannot go through JSON as it is
+        (then call save())."""
+        self.set(stage, key, entry, foreach)
+        rec = {"base": self._base, "op": "set", "stage": stage, "key": key, "entry": entry, "foreach": foreach}
+        try:
+            line = json.dumps(rec, separators=(",", ":"), ensure_ascii=False)
+            if json.loads(line) != rec:
+                return False
+        except (TypeError, ValueError):
+            return False
+        durable.append_line(self.root / JOURNAL, line)
+        self._journal_lines += 1
+        return True
+
+    @property
+    def pending(self) -> int:
+        """Journal lines not yet in the YAML."""
+        return self._journal_lines
 
     def drop(self, stage: str, key: str | None) -> None:
         """Forget an item."""
@@ -130,4 +183,17 @@ class Lockfile:
         doc = self.to_doc(order)
         text = yaml.dump(doc, Dumper=_dumper(_share_code_files(doc)), sort_keys=False, default_flow_style=False, width=200)
         atomic_write_bytes(self.path, text.encode("utf-8"), fsync=True)
-        _write_mirror(self.root, self.path.stat(), doc)
+        st = self.path.stat()
+        _write_mirror(self.root, st, doc)
+        self._base = _sig(st)  # a journal line from now on builds on this YAML; older lines no longer apply
+        try:
+            (self.root / JOURNAL).unlink()
+        except FileNotFoundError:
+            pass
+        self._journal_lines = 0
+        self.saved_at = time.monotonic()
+
+    def settle(self, order: list[str]) -> None:
+        """Fold a journal left by an earlier run (a crash) into the YAML, so this run's journal starts clean."""
+        if (self.root / JOURNAL).exists():
+            self.save(order)

@@ -30,6 +30,7 @@ class StageStats:
     up_to_date: int = 0
     removed: int = 0
     retried: int = 0  # tasks resubmitted after their worker or node was lost (Ray)
+    peak_rss_mb: float = 0.0  # the largest peak resident memory of one item
     start: float | None = None
     end: float | None = None
     busy: float = 0.0
@@ -99,10 +100,12 @@ class Console:
                 self._last_draw = time.monotonic()
                 self._write("  " + self._item_text(item_id, st.running[item_id]))
 
-    def item_end(self, stage: str, item_id: str, ok: bool, error: str = "", log: str = "") -> None:
-        """An item finished."""
+    def item_end(self, stage: str, item_id: str, ok: bool, error: str = "", log: str = "",
+                 peak_rss_mb: float = 0.0) -> None:
+        """An item finished (with its peak resident memory, when known)."""
         with self._lock:
             st = self.stats[stage]
+            st.peak_rss_mb = max(st.peak_rss_mb, peak_rss_mb)
             info = st.running.pop(item_id, {"t0": time.monotonic()})
             took = time.monotonic() - info["t0"]
             st.busy += took
@@ -162,14 +165,16 @@ class Console:
     def table(self, order: list[str], wall: float) -> str:
         """The timing table printed at the end of a run."""
         retries = any(st.retried for st in self.stats.values())
-        rows = [("stage", "items", "ran", "up-to-date", "failed", "removed", *(("retried",) if retries else ()), "time")]
+        rows = [("stage", "items", "ran", "up-to-date", "failed", "removed", *(("retried",) if retries else ()), "time",
+                 "peak RSS")]
         for name in order:
             st = self.stats.get(name)
             if st is None:
                 continue
             took = (st.end or time.monotonic()) - (st.start or time.monotonic())
             rows.append((name, str(st.total), str(st.ran), str(st.up_to_date), str(st.failed), str(st.removed),
-                         *((str(st.retried),) if retries else ()), fmt_seconds(took) if st.ran or st.failed else "-"))
+                         *((str(st.retried),) if retries else ()), fmt_seconds(took) if st.ran or st.failed else "-",
+                         f"{st.peak_rss_mb:.0f} MiB" if st.peak_rss_mb else "-"))
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
         lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
         lines.append(f"total {fmt_seconds(wall)}")

@@ -53,6 +53,9 @@ class Parts:
     code_files: dict[str, str]
 
 
+LOCK_REWRITE_S = 30.0  # the YAML lock is rewritten at least this often during a long stage (the journal holds the rest)
+
+
 @dataclass
 class Verdict:
     """Whether an item must run, and why."""
@@ -280,6 +283,7 @@ class Run:
 
     def recover(self) -> None:
         """Undo leftovers (temp outs, set-aside outs) of an interrupted or killed run."""
+        self.lock.settle(list(self.pipeline.stages))
         for name in self.pipeline.stages:
             stage = self.pipeline.stages[name]
             outs: set[str] = set()
@@ -341,6 +345,8 @@ class Run:
     def _finish_stage(self, name: str) -> None:
         self.state[name] = "failed" if name in self.stage_failed else "done"
         self.console.stage_end(name)
+        if self.lock.pending:
+            self.lock.save(list(self.pipeline.stages))
         self.cache.save()
 
     def submit(self, verdict: Verdict) -> None:
@@ -369,7 +375,8 @@ class Run:
         self.console.item_begin(item.stage, item.id, "; ".join(verdict.reasons))
         self.inflight[self._executor().submit(task)] = (verdict, time.monotonic())
 
-    def _item_done(self, verdict: Verdict, ok: bool, error: str, started: float | None = None) -> None:
+    def _item_done(self, verdict: Verdict, ok: bool, error: str, started: float | None = None,
+                   peak_rss_mb: float = 0.0) -> None:
         item = verdict.item
         retried = getattr(self.executor, "retried", {}).get(item.id, 0)
         if retried and item.stage in self.console.stats:
@@ -384,7 +391,7 @@ class Run:
         else:
             self.failed_record.succeeded(item.stage, item.key)
         log = os.path.relpath(self.root / "logs" / item.log_name, Path.cwd()) if not ok else ""
-        self.console.item_end(item.stage, item.id, ok, error, log)
+        self.console.item_end(item.stage, item.id, ok, error, log, peak_rss_mb)
         self.remaining[item.stage] -= 1
         if self.remaining[item.stage] == 0:
             self._finish_stage(item.stage)
@@ -419,8 +426,9 @@ class Run:
         entry["outs"] = [self.cache.hash_path(o).as_dict() for o in item.outs]
         entry["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
         entry["duration_s"] = round(time.monotonic() - started, 3)
-        self.lock.set(item.stage, item.key, entry, self.pipeline.stages[item.stage].foreach is not None)
-        self.lock.save(list(self.pipeline.stages))
+        if not self.lock.record(item.stage, item.key, entry, self.pipeline.stages[item.stage].foreach is not None) \
+                or time.monotonic() - self.lock.saved_at > LOCK_REWRITE_S:
+            self.lock.save(list(self.pipeline.stages))
         faults.point("locked")
         return ""
 
@@ -459,7 +467,7 @@ class Run:
             for fut in done:
                 verdict, started = self.inflight.pop(fut)
                 outcome = fut.result()
-                self._item_done(verdict, outcome.ok, outcome.error, started)
+                self._item_done(verdict, outcome.ok, outcome.error, started, getattr(outcome, "peak_rss_mb", 0.0))
 
     def abort(self) -> int:
         """Kill running items and put their previous outputs back."""
@@ -517,6 +525,8 @@ def run(root: Path, opts: Options, console: Console) -> int:
         signal.signal(signal.SIGTERM, old_term)
         if job.executor is not None:
             job.executor.shutdown()
+        if job.lock.pending:
+            job.lock.save(list(job.pipeline.stages))
         job.cache.save()
         mutex.release()
     if any(st.ran or st.failed or st.removed for st in console.stats.values()):

@@ -47,6 +47,30 @@ class Outcome:
     item_id: str
     ok: bool
     error: str = ""
+    peak_rss_mb: float = 0.0  # the item's peak resident memory (its worker's, or its command's)
+
+
+def _reset_peak_rss() -> None:
+    """Restart this process's resident-memory high-water mark (Linux: clear_refs 5), so it measures one item."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        pass  # elsewhere the mark covers the worker's life: still an upper bound
+
+
+def _peak_rss_mb() -> float:
+    """This process's resident-memory high-water mark in MiB."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _die_with_parent() -> None:
@@ -119,7 +143,10 @@ def execute(task: Task) -> Outcome:
         old_out, old_err = sys.stdout, sys.stderr
         sys.stdout = sys.stderr = log
         try:
-            return _run(task, logger)
+            _reset_peak_rss()
+            outcome = _run(task, logger)
+            outcome.peak_rss_mb = max(outcome.peak_rss_mb, _peak_rss_mb())
+            return outcome
         finally:
             sys.stdout, sys.stderr = old_out, old_err
             log.flush()
@@ -135,13 +162,16 @@ def _run(task: Task, logger: logging.Logger) -> Outcome:
     if task.argv is not None:
         logger.info("cmd: %s", " ".join(task.argv))
         try:
-            proc = subprocess.run(task.argv, cwd=task.root, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+            proc = subprocess.Popen(task.argv, cwd=task.root, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
         except OSError as exc:
             return Outcome(task.item_id, False, f"cannot start '{task.argv[0]}': {exc.strerror}")
-        if proc.returncode != 0:
-            how = f"killed by signal {-proc.returncode}" if proc.returncode < 0 else f"exit code {proc.returncode}"
-            return Outcome(task.item_id, False, f"command failed ({how})")
-        return Outcome(task.item_id, True)
+        _, status, usage = os.wait4(proc.pid, 0)  # the command's own peak memory, not all children's
+        proc.returncode = code = os.waitstatus_to_exitcode(status)
+        peak = usage.ru_maxrss / 1024
+        if code != 0:
+            how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+            return Outcome(task.item_id, False, f"command failed ({how})", peak)
+        return Outcome(task.item_id, True, "", peak)
     if task.root not in sys.path:
         sys.path.insert(0, task.root)
     module_name, func_name = task.call.split(":")

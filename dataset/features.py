@@ -78,23 +78,49 @@ def _window(win_length: int, n_fft: int) -> np.ndarray:
     return np.pad(w, (lpad, n_fft - win_length - lpad))
 
 
+FFT_BLOCK = 64  # frames per FFT batch: a block's spectra (0.5 MB) stay in cache (64: fastest of 32-2048 here)
+
+
+@lru_cache(maxsize=8)
+def _filter_spans(sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float | None) -> tuple[np.ndarray, tuple]:
+    """The filterbank as float32 (bins, mels) and each filter's nonzero bins [lo, hi): a filter spans a few bins."""
+    fb = mel_filterbank(sr, n_fft, n_mels, fmin, fmax).T.astype(np.float32)
+    spans = []
+    for j in range(n_mels):
+        nz = np.flatnonzero(fb[:, j])
+        spans.append((int(nz[0]), int(nz[-1]) + 1) if len(nz) else (0, 0))
+    return fb, tuple(spans)
+
+
+def mel_power(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE) -> np.ndarray:
+    """(n_frames, n_mels) mel power of a take, float64: spectra in float32 blocks that stay in cache, each mel
+    filter applied to its own bins only (about 5x faster than float64 and a dense filterbank; MFCCs within 1e-4)."""
+    from scipy.fft import rfft
+
+    y = np.asarray(audio, dtype=np.float32)
+    pad = p.n_fft // 2
+    yp = np.zeros(len(y) + 2 * pad + p.n_fft, np.float32)
+    yp[pad: pad + len(y)] = y
+    frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[: n_frames * p.hop_length: p.hop_length]
+    window = _window(p.win_length, p.n_fft).astype(np.float32)
+    fb, spans = _filter_spans(sr, p.n_fft, p.n_mels, p.fmin, p.fmax)
+    mel = np.empty((n_frames, p.n_mels))
+    block = FFT_BLOCK
+    for lo in range(0, n_frames, block):
+        spec = rfft(frames[lo:lo + block] * window, axis=1)
+        power = spec.real ** 2 + spec.imag ** 2
+        for j, (a, b) in enumerate(spans):
+            mel[lo:lo + block, j] = power[:, a:b] @ fb[a:b, j]
+    return mel
+
+
 def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE,
          dtype=np.float32) -> np.ndarray:
-    """(n_frames, p.dim) features of a whole take's 44.1 kHz mono audio (computed in float64)."""
+    """(n_frames, p.dim) features of a whole take's 44.1 kHz mono audio (mel power as `mel_power`, dB on in float64)."""
     from scipy.fft import dct
     from scipy.signal import savgol_filter
 
-    y = np.asarray(audio, dtype=np.float64)
-    pad = p.n_fft // 2
-    yp = np.pad(y, (pad, pad + p.n_fft))
-    frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[: n_frames * p.hop_length: p.hop_length]
-    window = _window(p.win_length, p.n_fft)
-    fb = mel_filterbank(sr, p.n_fft, p.n_mels, p.fmin, p.fmax).T
-    mel = np.empty((n_frames, p.n_mels))
-    block = 256  # frames per FFT batch: keeps the working set in cache instead of one take-sized array
-    for lo in range(0, n_frames, block):
-        spec = np.fft.rfft(frames[lo:lo + block] * window, axis=1)
-        mel[lo:lo + block] = (spec.real ** 2 + spec.imag ** 2) @ fb
+    mel = mel_power(audio, n_frames, p, sr)
     db = 10.0 * np.log10(np.maximum(mel, 1e-10))
     if p.top_db is not None:
         db = np.maximum(db, db.max() - p.top_db)

@@ -114,8 +114,12 @@ def estimate_offset(audio: np.ndarray, mouth: np.ndarray, valid: np.ndarray, lea
     Both signals are compared as rates of change (mouth opening against speech-band energy onsets):
     levels alone correlate at one syllable's distance almost as well as at the true lag.
     """
+    import soxr
     from scipy.signal import butter, savgol_filter, sosfiltfilt
 
+    if rate % (3 * fine_hz) == 0 and rate // 3 > 2 * 3000 * 1.2:
+        # the 300-3000 Hz band needs a third of 44.1 kHz: filter a third of the samples (the costliest step)
+        audio, rate = soxr.resample(audio.astype(np.float32), rate, rate // 3, quality="MQ"), rate // 3
     hop = rate // fine_hz
     band = sosfiltfilt(butter(4, [300, 3000], "bandpass", fs=rate, output="sos"), audio.astype(np.float64))
     t_grid = np.arange(len(mouth)) / fps
