@@ -93,14 +93,21 @@ def _filter_spans(sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float | N
 
 
 def mel_power(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE) -> np.ndarray:
-    """(n_frames, n_mels) mel power of a take, float64: spectra in float32 blocks that stay in cache, each mel
-    filter applied to its own bins only (about 5x faster than float64 and a dense filterbank; MFCCs within 1e-4)."""
-    from scipy.fft import rfft
-
+    """(n_frames, n_mels) mel power of a take, float64 (the audio zero-padded by n_fft/2 at the start, as librosa's
+    centred frames)."""
     y = np.asarray(audio, dtype=np.float32)
     pad = p.n_fft // 2
     yp = np.zeros(len(y) + 2 * pad + p.n_fft, np.float32)
     yp[pad: pad + len(y)] = y
+    return framed_mel_power(yp, n_frames, p, sr)
+
+
+def framed_mel_power(yp: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE) -> np.ndarray:
+    """Mel power of frames i = yp[i hop, i hop + n_fft), float64: spectra in float32 blocks that stay in cache, each
+    mel filter applied to its own bins only (about 5x faster than float64 and a dense filterbank; MFCCs within
+    1e-4 of librosa's)."""
+    from scipy.fft import rfft
+
     frames = np.lib.stride_tricks.sliding_window_view(yp, p.n_fft)[: n_frames * p.hop_length: p.hop_length]
     window = _window(p.win_length, p.n_fft).astype(np.float32)
     fb, spans = _filter_spans(sr, p.n_fft, p.n_mels, p.fmin, p.fmax)
@@ -114,24 +121,34 @@ def mel_power(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams
     return mel
 
 
-def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE,
-         dtype=np.float32) -> np.ndarray:
-    """(n_frames, p.dim) features of a whole take's 44.1 kHz mono audio (mel power as `mel_power`, dB on in float64)."""
+def cepstra(mel: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
+    """The n_mfcc coefficients of each frame (dB, orthonormal DCT-II), float64; each frame on its own unless top_db."""
     from scipy.fft import dct
-    from scipy.signal import savgol_filter
 
-    mel = mel_power(audio, n_frames, p, sr)
     db = 10.0 * np.log10(np.maximum(mel, 1e-10))
     if p.top_db is not None:
         db = np.maximum(db, db.max() - p.top_db)
-    coeffs = dct(db, type=2, norm="ortho", axis=1)[:, : p.n_mfcc]
+    return dct(db, type=2, norm="ortho", axis=1)[:, : p.n_mfcc]
+
+
+def with_deltas(coeffs: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
+    """Coefficients, then their deltas up to order p.deltas (Savitzky-Golay over p.delta_width frames, polynomial
+    fits at the two ends), float64."""
+    from scipy.signal import savgol_filter
+
     parts = [coeffs]
     for order in range(1, p.deltas + 1):
-        if n_frames >= p.delta_width:
+        if len(coeffs) >= p.delta_width:
             parts.append(savgol_filter(coeffs, p.delta_width, polyorder=order, deriv=order, axis=0, mode="interp"))
         else:
             parts.append(np.zeros_like(coeffs))
-    return np.concatenate(parts, axis=1).astype(dtype)
+    return np.concatenate(parts, axis=1)
+
+
+def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), sr: int = SAMPLE_RATE,
+         dtype=np.float32) -> np.ndarray:
+    """(n_frames, p.dim) features of a whole take's 44.1 kHz mono audio."""
+    return with_deltas(cepstra(mel_power(audio, n_frames, p, sr), p), p).astype(dtype)
 
 
 def pad_for_windows(features: np.ndarray, window: int = 64) -> np.ndarray:

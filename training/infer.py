@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from capture.rigs import Rig, builtin, mapping
-from dataset.features import FeatureParams, mfcc, pad_for_windows
+from dataset.features import FeatureParams, cepstra, framed_mel_power, mfcc, pad_for_windows, with_deltas
 from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
@@ -28,6 +28,15 @@ class Animator:
     params: FeatureParams
     kind: str
     rig: Rig
+    precision: str = "fp32"  # "bf16": the network under bfloat16 autocast (features stay float32/float64)
+
+    def run(self, x: torch.Tensor) -> torch.Tensor:
+        """The network on normalised windows, in this animator's precision, as float32 on the 0-1 scale."""
+        with torch.no_grad():
+            if self.precision == "bf16":
+                with torch.autocast(x.device.type, dtype=torch.bfloat16):
+                    return self.net(x).float()
+            return self.net(x)
 
     @classmethod
     def load(cls, path: Path) -> "Animator":
@@ -44,14 +53,13 @@ class Animator:
         net.eval()
         return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig)
 
-    def frames_from_features(self, feats: np.ndarray, batch: int = 512) -> np.ndarray:
+    def frames_from_features(self, feats: np.ndarray, batch: int = 64) -> np.ndarray:
         """(n, channels) values 0-100 for per-frame features (n, dim), windows edge-padded."""
         padded = torch.from_numpy(pad_for_windows(feats, self.params.window_frames))
         windows = padded.unfold(0, self.params.window_frames, 1).transpose(1, 2)
-        out = []
-        with torch.no_grad():
-            for lo in range(0, len(windows), batch):
-                out.append(self.net((windows[lo:lo + batch] - self.mean) / self.std))
+        out = []  # batches of 64: the fastest shape on a 2-core CPU (bench/inference.py)
+        for lo in range(0, len(windows), batch):
+            out.append(self.run((windows[lo:lo + batch] - self.mean) / self.std))
         return (torch.cat(out).clamp(0, 1) * 100).numpy() if out else np.zeros((0, self.rig.width), np.float32)
 
 
@@ -75,20 +83,31 @@ def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
 
 
 class Streamer:
-    """Chunks of 44.1 kHz audio in, frames out once their window's future (about 1.07 s) has arrived.
+    """Chunks of 44.1 kHz audio in, frames out once their window's future (about 1.2 s) has arrived.
 
-    Features are recomputed over a sliding buffer of recent audio, so every emitted frame sees the
-    same 64-frame window an offline pass would (edges excepted); `lookahead_frames` is the latency.
+    Features are computed incrementally: each frame's cepstra once, as soon as its audio is in; its deltas once
+    its neighbours' cepstra are; every emitted frame sees the 64-frame window an offline pass would (the take's
+    two ends included), so streaming equals `infer_offline`. `lookahead_frames` is the latency.
     """
 
     def __init__(self, animator: Animator) -> None:
-        self.a = animator
         p = animator.params
+        if p.top_db is not None:
+            raise ValueError("streaming needs features.top_db: null (clipping depends on the whole take's loudest frame)")
+        self.a = animator
         self.half = p.window_frames // 2
-        self.future = p.window_frames - self.half - 1 + p.delta_width // 2 + 1  # window + delta support + 1 frame
-        self.audio = np.zeros(0, np.float32)
-        self.first = 0  # absolute frame index of self.audio[0]
+        self.ahead = p.window_frames - self.half - 1  # window frames after the emitted one
+        self.edge = p.delta_width // 2  # cepstra needed after a frame before its deltas are final
+        self.reach = p.n_fft // 2  # audio samples after a frame's centre that its spectrum reads
+        self.future = self.ahead + self.edge - 1 + -(-self.reach // SAMPLES_PER_FRAME)  # 36 by default
+        self.s0 = -self.reach  # absolute sample index of self.audio[0] (the zeros before the take count)
+        self.audio = np.zeros(self.reach, np.float32)
+        self.ceps = np.zeros((0, p.n_mfcc))  # cepstra of frames [c0, c0 + len)
+        self.c0 = 0
+        self.feats = np.zeros((0, p.dim), np.float32)  # features of frames [f0, f0 + len)
+        self.f0 = 0
         self.emitted = 0
+        self.spectra = 0  # frames whose spectrum was computed: each once
         self.compute_s: list[float] = []
 
     @property
@@ -98,31 +117,76 @@ class Streamer:
 
     def push(self, chunk: np.ndarray, final: bool = False) -> np.ndarray:
         """Add audio; returns the frames (n, channels) that became complete."""
+        t0 = time.perf_counter()
         self.audio = np.concatenate([self.audio, np.asarray(chunk, np.float32)])
-        have = self.first + len(self.audio) // SAMPLES_PER_FRAME
-        last = have if final else have - self.future
+        end = self.s0 + len(self.audio)  # absolute samples received
+        total = end // SAMPLES_PER_FRAME if final else None  # frames of the take, once it has ended
+        self._add_cepstra(total if final else (end - self.reach) // SAMPLES_PER_FRAME + 1)
+        self._add_features(total)
+        ready = self.f0 + len(self.feats)
+        last = ready if final else ready - self.ahead
         if last <= self.emitted:
             return np.zeros((0, self.a.rig.width), np.float32)
-        t0 = time.perf_counter()
-        k = len(self.audio) // SAMPLES_PER_FRAME
-        feats = mfcc(self.audio[: k * SAMPLES_PER_FRAME], k, self.a.params)
-        lo = self.emitted - self.first
-        hi = last - self.first
-        rows = []
-        for j in range(lo, hi):
-            idx = np.clip(np.arange(j - self.half, j - self.half + self.a.params.window_frames), 0, k - 1)
-            rows.append(feats[idx])
-        with torch.no_grad():
-            x = (torch.from_numpy(np.stack(rows)) - self.a.mean) / self.a.std
-            out = (self.a.net(x).clamp(0, 1) * 100).numpy()
-        self.compute_s.append((time.perf_counter() - t0) / max(len(rows), 1))
+        out = self._frames(self.emitted, last, total)
+        self.compute_s.append((time.perf_counter() - t0) / (last - self.emitted))
         self.emitted = last
-        # keep the audio that the next windows and their deltas still need, and a little more
-        keep = self.emitted - self.half - self.a.params.delta_width - 2
-        if keep > self.first:
-            self.audio = self.audio[(keep - self.first) * SAMPLES_PER_FRAME:]
-            self.first = keep
+        self._trim()
         return out
+
+    def _add_cepstra(self, upto: int) -> None:
+        """Cepstra of frames up to `upto` whose spectra's audio has arrived (zeros after the take's end)."""
+        p = self.a.params
+        k0 = self.c0 + len(self.ceps)
+        n = upto - k0
+        if n <= 0:
+            return
+        lo = k0 * SAMPLES_PER_FRAME - self.reach - self.s0  # frame k0's first sample in self.audio
+        seg = self.audio[lo:]
+        need = (n - 1) * SAMPLES_PER_FRAME + p.n_fft
+        if len(seg) < need:  # only at the take's end: librosa's centred frames read zeros there
+            seg = np.concatenate([seg, np.zeros(need - len(seg), np.float32)])
+        self.ceps = np.concatenate([self.ceps, cepstra(framed_mel_power(seg, n, p), p)])
+        self.spectra += n
+
+    def _add_features(self, total: int | None) -> None:
+        """Features (cepstra and deltas) of the frames whose deltas' neighbours are all in; the first and last
+        frames' deltas are fitted on the take's first and last delta_width frames, as offline."""
+        p = self.a.params
+        k = self.f0 + len(self.feats)
+        have = self.c0 + len(self.ceps)
+        if total is None:
+            upto, stop = have - self.edge, have
+            if k < self.edge and have < p.delta_width:
+                return
+        else:
+            upto = stop = have
+        if upto <= k:
+            return
+        lo = max(self.c0, k - self.edge)
+        if total is not None:
+            lo = max(self.c0, min(lo, have - p.delta_width))
+        part = with_deltas(self.ceps[lo - self.c0: stop - self.c0], p)
+        self.feats = np.concatenate([self.feats, part[k - lo: upto - lo].astype(np.float32)])
+
+    def _frames(self, lo: int, hi: int, total: int | None) -> np.ndarray:
+        """Network output for frames [lo, hi): each window's rows, edge frames repeated as offline."""
+        p = self.a.params
+        last = (total if total is not None else self.f0 + len(self.feats)) - 1
+        rows = [self.feats[np.clip(np.arange(j - self.half, j - self.half + p.window_frames), 0, last) - self.f0]
+                for j in range(lo, hi)]
+        x = (torch.from_numpy(np.stack(rows)) - self.a.mean) / self.a.std
+        return (self.a.run(x).clamp(0, 1) * 100).numpy()
+
+    def _trim(self) -> None:
+        """Drop what no later frame needs: features before the next window, cepstra before the next deltas, audio
+        before the next spectrum."""
+        keep_f = max(self.f0, self.emitted - self.half)
+        self.feats, self.f0 = self.feats[keep_f - self.f0:], keep_f
+        keep_c = max(self.c0, self.f0 + len(self.feats) - self.a.params.delta_width)
+        self.ceps, self.c0 = self.ceps[keep_c - self.c0:], keep_c
+        keep_s = (self.c0 + len(self.ceps)) * SAMPLES_PER_FRAME - self.reach
+        if keep_s > self.s0:
+            self.audio, self.s0 = self.audio[keep_s - self.s0:], keep_s
 
 
 def write_faceshift(path: Path, values: np.ndarray, rig: Rig, fps: float = 30.0) -> None:
@@ -192,6 +256,7 @@ def cmd_infer(args) -> int:
 
     try:
         animator = Animator.load(Path(args.checkpoint))
+        animator.precision = getattr(args, "precision", "fp32")
         audio = load_audio_44k(Path(args.audio))
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None

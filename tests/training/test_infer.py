@@ -70,6 +70,19 @@ def test_streaming_equals_offline(checkpoint, speech):
     assert streamed.shape == offline.shape
     assert np.abs(streamed - offline).max() < 1e-3  # 0-100 units
     assert s.lookahead_frames / 30 == pytest.approx(1.2, abs=0.05)  # the window's 1.067 s of future + deltas
+    assert s.spectra == len(offline)  # features computed incrementally: each frame's spectrum once
+
+
+@pytest.mark.parametrize("chunk", [100, 1470, 50_000])
+def test_streaming_equals_offline_for_any_chunking_and_short_takes(checkpoint, speech, chunk):
+    animator = Animator.load(checkpoint)
+    audio = load_audio_44k(speech)
+    for take in (audio, audio[: 1470 * 5]):  # a whole take, and one shorter than the deltas' width
+        offline = infer_offline(animator, take)
+        s = Streamer(animator)
+        parts = [s.push(take[i:i + chunk], final=i + chunk >= len(take)) for i in range(0, len(take), chunk)]
+        streamed = np.concatenate([p for p in parts if len(p)])
+        assert streamed.shape == offline.shape and np.abs(streamed - offline).max() < 1e-3
 
 
 def test_onnx_export_matches_pytorch(checkpoint, tmp_path):
@@ -97,3 +110,15 @@ def test_livelink_header_is_the_apps_own(checkpoint, shared, tmp_path):
     assert ours == real
     row = out.read_text().splitlines()[1].split(",")
     assert len(row) == len(ours.split(b",")) and row[1] == "61"
+
+
+def test_bf16_precision_stays_close_to_fp32(checkpoint, speech, tmp_path):
+    animator = Animator.load(checkpoint)
+    audio = load_audio_44k(speech)
+    fp32 = infer_offline(animator, audio)
+    animator.precision = "bf16"
+    bf16 = infer_offline(animator, audio)
+    assert bf16.dtype == np.float32 and np.abs(bf16 - fp32).max() < 1.0  # 0-100 units
+    out = tmp_path / "anim.csv"
+    proc = a2f(tmp_path, "infer", str(speech), "--checkpoint", str(checkpoint), "-o", str(out), "--precision", "bf16")
+    assert proc.returncode == 0 and out.is_file(), proc.stderr
