@@ -48,6 +48,7 @@ bench: $(STAMP)
 	$(PY) bench/pipeline.py
 	$(PY) bench/inference.py
 	$(PY) bench/ray_overhead.py
+	$(PY) bench/scale.py
 
 clean-workspace:
 	rm -rf .a2f logs fixtures raw imported aligned features shards models reports pipelines.lock catalog.yaml

@@ -91,7 +91,7 @@ def options(threads: int, compile_too: bool) -> None:
     best = min(secs for _, secs, _ in rows)
     print(f"FP32 floor of these cores: {1000 * floor:.2f} ms per window ({FLOPS_PER_WINDOW / 1e6:.0f} MFLOP at "
           f"{PEAK_FP32 / 1e9:.0f} GFLOP/s); fastest here {1000 * best:.2f} ms, {floor / best:.2f}x the FP32 floor's speed "
-          "time (bf16 runs on AMX tiles, whose peak is above the FP32 one)")
+          "(bf16 runs on AMX tiles, whose peak is above the FP32 one)")
 
 
 def onnx_row(net, x, ref, threads: int) -> tuple[str, float, float]:

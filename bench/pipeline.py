@@ -44,7 +44,7 @@ def main() -> None:
         frames = sum(json.loads(p.read_text())["frames"] for p in (ws / "aligned").glob("*/*/align_report.json"))
         hours = frames / 30 / 3600  # the takes' true durations, not their count
         print(f"{len(takes)} takes ({hours:.2f} h of session, {hours * 3600 / len(takes):.0f} s a take), -j {args.jobs}")
-        print("\n".join(line for line in proc.stderr.splitlines() if re.match(r"^(stage|import|align|features|shard|total)\b", line)))
+        print("\n".join(line for line in proc.stderr.splitlines() if re.match(r"^(stage|import|align|qa|features|shard|total)\b", line)))
         print(f"capture (simulate + replay, not counted): {capture_s:.1f} s")
         print(f"import + align + features + shard: {wall:.1f} s = {wall / hours:.0f} s per hour of session, "
               f"{hours * 3600 / wall:.0f}x real time")
@@ -56,7 +56,7 @@ def main() -> None:
         inc = time.perf_counter() - t0
         shard_line = next((line for line in proc.stderr.splitlines() if line.startswith("shard ")), "")
         print(f"one take added to {len(takes)}: shards up to date in {inc:.1f} s ({inc / wall:.1%} of the full build; "
-              f"shard stage: {shard_line.split()[-1] if shard_line else '?'}), one file written plus the manifest")
+              f"shard stage: {shard_line.split()[6] if shard_line else '?'}), one file written plus the manifest")
 
 
 if __name__ == "__main__":

@@ -8,9 +8,10 @@ For each size, in a fresh workspace: takes spread over the paper's six subsets i
 M1-M2 30 min each), simulated and captured with `capture.video=none` (not timed; video does not enter these
 stages), then `a2f run shard -j J`. Per stage, from the run's own timing table: seconds, seconds per hour of session,
 the real-time factor (session hours from the takes' true durations: frames on the 30 FPS grid in their align
-reports) and the peak resident memory of its largest item. Then, per size, a fresh process loads the workspace's
-shards (`load_takes` + `FrameWindows`) and draws shuffled batches of 100 windows: windows/s and its resident memory
-(peak, and anonymous memory after loading: what the process itself holds beyond mapped files).
+reports) and the peak resident memory of its largest item. Then, per size, training's loader in fresh processes:
+the take cache filled from the shards, then loaded from it (`load_takes(cache=...)`) and one epoch of
+`ContiguousRuns` drawn: windows/s and resident memory (anonymous: what the process itself holds; file-backed: mapped
+cache pages, shared between processes and reclaimable).
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ PAPER_MINUTES = {"F1": 15, "F2": 15, "F3": 15, "F4": 15, "M1": 30, "M2": 30}
 INGEST = ("import", "align", "qa", "features", "shard")
 TAKE_S = 46.0  # a simulated take's mean length, to choose how many takes make the hours asked for
 LOADER = r"""
-import json, sys, time, resource
-import numpy as np, torch
-from dataset.loader import FrameWindows, load_takes
+import json, sys, time
+from pathlib import Path
+import torch
+from dataset.loader import ContiguousRuns, load_takes
 def mem():
     out = {}
     for line in open("/proc/self/status"):
@@ -40,19 +42,19 @@ def mem():
             out[k] = int(v.split()[0]) / 1024
     return out
 torch.set_num_threads(1)
+start = mem()
 t0 = time.perf_counter()
-from pathlib import Path
-ds = FrameWindows(load_takes(Path(sys.argv[1])))
+takes = load_takes(Path(sys.argv[1]), cache=Path(sys.argv[2]))
 load_s = time.perf_counter() - t0
 after_load = mem()
-rng = np.random.default_rng(0)
-order = rng.permutation(len(ds))
-n = min(len(ds), 200_000)
-t0 = time.perf_counter()
-for lo in range(0, n, 100):
-    xb, yb, mb = ds.__getitems__(order[lo:lo + 100].tolist())
+runs = ContiguousRuns(takes, run_length=32)  # what training draws: shuffled runs of 32 frames, batches of 4 runs
+loader = torch.utils.data.DataLoader(runs, batch_size=4, num_workers=0)
+n, t0 = 0, time.perf_counter()
+for xb, yb, mb, vb in loader:
+    n += xb.shape[0] * xb.shape[1]
 rate = n / (time.perf_counter() - t0)
-print(json.dumps({"windows": len(ds), "load_s": load_s, "windows_per_s": rate, "after_load": after_load, "end": mem()}))
+print(json.dumps({"windows": n, "load_s": load_s, "windows_per_s": rate, "start": start, "after_load": after_load,
+                  "end": mem()}))
 """
 
 
@@ -109,13 +111,18 @@ def ingest(hours: float, jobs: int, tmp: Path) -> dict:
 
 
 def loader(ws: str) -> dict:
-    """The loader over one workspace's shards, in a fresh process (its memory is its own)."""
+    """Training's loader over one workspace's shards (the take cache, then one epoch of ContiguousRuns), in fresh
+    processes: the first fills the cache, the second, measured, loads from it as every later training run does."""
     env = {"PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
-    proc = subprocess.run([sys.executable, "-c", LOADER, str(Path(ws) / "shards")], capture_output=True, text=True,
-                          cwd=REPO, env=env)
-    if proc.returncode != 0:
-        raise SystemExit(f"loader run failed: {proc.stderr.strip().splitlines()[-1]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    argv = [sys.executable, "-c", LOADER, str(Path(ws) / "shards"), str(Path(ws) / ".a2f" / "cache" / "takes")]
+    results = []
+    for _ in range(2):
+        proc = subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=env)
+        if proc.returncode != 0:
+            raise SystemExit(f"loader run failed: {proc.stderr.strip().splitlines()[-1]}")
+        results.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    results[1]["first_load"] = {"load_s": results[0]["load_s"], "VmHWM": results[0]["end"]["VmHWM"]}
+    return results[1]
 
 
 def plot(results: list[dict], path: Path) -> None:
@@ -133,8 +140,8 @@ def plot(results: list[dict], path: Path) -> None:
     ax1.plot(hours, [r["ingest_s"] / r["hours"] for r in results], "k^-", label="ingest (sum)")
     ax1.set(xlabel="hours of session", ylabel="seconds per hour of session", title="Ingest cost per hour", xscale="log")
     ax2.set(xlabel="hours of session", ylabel="MiB", title="Peak RSS of the largest item", xscale="log")
-    ax3.plot(hours, [r["loader"]["after_load"]["RssAnon"] for r in results], "o-", label="anonymous RSS after load")
-    ax3.plot(hours, [r["loader"]["end"]["VmHWM"] for r in results], "s-", label="peak RSS")
+    ax3.plot(hours, [r["loader"]["end"]["RssAnon"] for r in results], "o-", label="anonymous RSS after an epoch")
+    ax3.plot(hours, [r["loader"]["end"]["RssFile"] for r in results], "s-", label="file-backed RSS (libraries, cache pages)")
     ax3b = ax3.twinx()
     ax3b.plot(hours, [r["loader"]["windows_per_s"] / 1000 for r in results], "r--", label="k windows/s")
     ax3b.set_ylabel("k windows/s", color="r")
@@ -176,8 +183,11 @@ def main() -> None:
                 print(f"    {stage:<9} {row['s']:6.1f} s  {row['s_per_hour']:6.1f} s/h  "
                       f"{row['x_real_time'] or 0:7.0f}x  peak RSS {row['peak_rss_mib']} MiB")
             lo = r["loader"]
-            print(f"    loader: {lo['windows']} windows, {lo['windows_per_s']:.0f} windows/s, anonymous RSS after load "
-                  f"{lo['after_load']['RssAnon']:.0f} MiB, peak RSS {lo['end']['VmHWM']:.0f} MiB", flush=True)
+            print(f"    loader (training's, from the take cache): {lo['windows']} windows, {lo['windows_per_s']:.0f} windows/s;"
+                  f" anonymous RSS {lo['start']['RssAnon']:.0f} MiB at start (torch), {lo['after_load']['RssAnon']:.0f} "
+                  f"after load, {lo['end']['RssAnon']:.0f} after an epoch; file-backed {lo['end']['RssFile']:.0f} "
+                  f"MiB (libraries and mapped cache pages: shared, reclaimable); first load (filling the cache) {lo['first_load']['load_s']:.1f} s, peak RSS "
+                  f"{lo['first_load']['VmHWM']:.0f} MiB", flush=True)
     per_hour = [r["ingest_s"] / r["hours"] for r in results]
     spread = max(per_hour) / min(per_hour) - 1
     print(f"ingest seconds per hour: {min(per_hour):.1f} to {max(per_hour):.1f} ({spread:.0%} spread; goal: within 15%)")

@@ -7,12 +7,11 @@ item is a zero-copy view (torch.unfold).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow.compute as pc
-import pyarrow.dataset as ds
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
@@ -39,6 +38,13 @@ class TakeArrays:
     mask: np.ndarray  # (n, channels) bool
     valid: np.ndarray  # (n,) bool
     rig: str = "faceshift51"
+    padded: np.ndarray | None = None  # features padded for 64-frame windows, when loaded from a cache (features: a view)
+
+    def padded_for(self, window: int) -> np.ndarray:
+        """The features padded for windows of `window` frames (the cached array when it fits, else a copy)."""
+        if self.padded is not None and window == CACHE_WINDOW:
+            return self.padded
+        return pad_for_windows(self.features, window)
 
 
 def is_remote(root) -> bool:
@@ -175,36 +181,85 @@ def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
     return names[0] if names else ""
 
 
-def load_takes(root, subsets: list[str] | None = None, split: str | None = None) -> list[TakeArrays]:
-    """Read the takes of some subsets and one split from a shard dataset, in take and frame order (one rig only)."""
+TAKE_COLUMNS = ["take", "frame", "mfcc", "blendshapes", "mask", "valid"]
+CACHE_VERSION = "1"
+CACHE_WINDOW = 64  # the cached features are padded for windows of this many frames (the paper's)
+
+
+def load_takes(root, subsets: list[str] | None = None, split: str | None = None,
+               cache: Path | None = None) -> list[TakeArrays]:
+    """Read the takes of some subsets and one split from a shard dataset, in take and frame order (one rig only).
+
+    One part file is read at a time, so loading holds no more than the takes and one file's table. With `cache`
+    (a local folder), each file's takes are kept there uncompressed under the file's sha256 and memory-mapped:
+    the takes then cost page cache, shared between processes and given back under pressure, instead of the
+    process's own memory, and a second load reads nothing but the manifest and the files' hashes.
+    """
     manifest = read_manifest(root)
     dim = int(manifest["feature_dim"])
     rig = one_rig(manifest, subsets or sorted(manifest.get("subsets", {})), str(root))
     width = len(manifest["rigs"][rig]["channels"]) if rig else 0
     verify_files(root, manifest, subsets, split)
     store = _Store(root)
-    data = ds.dataset(store.base, filesystem=store.fs, format="parquet", partitioning="hive")
-    expr = None
-    if subsets:
-        expr = pc.field("subset").isin(subsets)
-    if split:
-        e = pc.field("split") == split
-        expr = e if expr is None else expr & e
-    table = data.to_table(filter=expr, columns=["take", "frame", "mfcc", "blendshapes", "mask", "valid", "subset"])
-    if table.num_rows == 0:
-        return []
+    listed = manifest.get("files") or {}
+    out = []
+    for rel in sorted(r for r in listed if _chosen(r, subsets, split)):
+        subset = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p).get("subset", "")
+        read = lambda rel=rel: _read_file(store, rel, dim, width)  # noqa: E731
+        takes = _cached(Path(cache), listed[rel]["sha256"], read) if cache is not None else read()
+        out += [TakeArrays(take, subset, a["features"], a["targets"], a["mask"], a["valid"], rig, a.get("padded"))
+                for take, a in takes if len(a["valid"])]
+    return sorted(out, key=lambda t: t.take)
+
+
+def _read_file(store: _Store, rel: str, dim: int, width: int) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """A part file's takes (one per file as the shard stage writes them; more in older or hand-made datasets), each
+    in frame order, as owned, writable arrays (torch may not wrap Arrow's read-only buffers)."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(f"{store.base}/{rel}", filesystem=store.fs, columns=TAKE_COLUMNS)
     table = table.sort_by([("take", "ascending"), ("frame", "ascending")])
     takes = table.column("take").to_numpy(zero_copy_only=False)
-    # owned, writable copies: Arrow's buffers are read-only, and torch may not wrap those
     feats = np.array(table.column("mfcc").combine_chunks().flatten(), dtype=np.float32).reshape(-1, dim)
     targets = matrix(table.column("blendshapes"), width, np.float32)
     mask = matrix(table.column("mask"), width, bool)
     valid = np.array(table.column("valid").to_numpy(zero_copy_only=False), dtype=bool)
-    subset = table.column("subset").to_numpy(zero_copy_only=False)
-    bounds = np.flatnonzero(np.r_[True, takes[1:] != takes[:-1], True])
-    out = []
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
-        out.append(TakeArrays(str(takes[lo]), str(subset[lo]), feats[lo:hi], targets[lo:hi], mask[lo:hi], valid[lo:hi], rig))
+    bounds = np.flatnonzero(np.r_[True, takes[1:] != takes[:-1], True]) if len(takes) else np.array([0])
+    return [(str(takes[lo]), {"features": feats[lo:hi], "targets": targets[lo:hi], "mask": mask[lo:hi],
+                              "valid": valid[lo:hi]}) for lo, hi in zip(bounds[:-1], bounds[1:])]
+
+
+def _cached(cache: Path, sha: str, read) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """A part file's takes memory-mapped from `cache/v1/<sha256>/` (written first when absent: each take's
+    features padded for 64-frame windows, its own features a view into them)."""
+    import json
+
+    from dag import durable
+
+    folder = cache / f"v{CACHE_VERSION}" / sha
+    if not (folder / "takes.json").is_file():  # written last: its presence means the folder is whole
+        takes = read()
+        with durable.replacing(folder, folder=True) as tmp:
+            for i, (_, a) in enumerate(takes):
+                np.save(tmp / f"{i}.padded.npy", pad_for_windows(a["features"], CACHE_WINDOW), allow_pickle=False)
+                for n in ("targets", "mask", "valid"):
+                    np.save(tmp / f"{i}.{n}.npy", a[n], allow_pickle=False)
+            (tmp / "takes.json").write_text(json.dumps([t for t, _ in takes]))
+    for attempt in range(3):  # another process may be putting the same file's takes in place at this instant
+        try:
+            return [(take, _mapped(folder, i)) for i, take in enumerate(json.loads((folder / "takes.json").read_text()))]
+        except FileNotFoundError:
+            if attempt == 2:
+                raise
+            time.sleep(0.05)
+    return []
+
+
+def _mapped(folder: Path, i: int) -> dict[str, np.ndarray]:
+    """One cached take's arrays, memory-mapped copy-on-write (writable, yet the file is never changed)."""
+    out = {n: np.load(folder / f"{i}.{n}.npy", mmap_mode="c", allow_pickle=False) for n in ("padded", "targets", "mask", "valid")}
+    half = CACHE_WINDOW // 2
+    out["features"] = out["padded"][half: len(out["padded"]) - (CACHE_WINDOW - half - 1)]
     return out
 
 
@@ -219,7 +274,7 @@ class FrameWindows(Dataset):
         padded, starts, rows = [], [], []
         offset = row0 = 0
         for t in takes:
-            padded.append(pad_for_windows(t.features, window))
+            padded.append(t.padded_for(window))
             idx = np.flatnonzero(t.valid) if only_valid else np.arange(len(t.valid))
             starts.append(offset + idx)  # window of frame k starts at k in the take's padded block
             rows.append(row0 + idx)
@@ -285,7 +340,7 @@ class ContiguousRuns(IterableDataset):
         self.seed = seed
         self.epoch = 0
         self.rank, self.world = 0, 1
-        self.padded = [torch.from_numpy(pad_for_windows(t.features, window)) for t in takes]
+        self.padded = [torch.from_numpy(t.padded_for(window)) for t in takes]
 
     def set_epoch(self, epoch: int) -> None:
         """Change the shuffle order."""

@@ -15,7 +15,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from dataset.loader import RigMismatch, is_remote, load_takes, read_manifest
 
     from .checkpoint import CheckpointError
-    from .stage import profile
+    from .stage import profile, take_cache
     from .trainer import TrainConfig, train
 
     root = Path(args.C).resolve()
@@ -41,8 +41,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg.max_runs_per_epoch = args.max_runs
     try:
         manifest = read_manifest(shards)
-        train_takes = load_takes(shards, subsets, "train")
-        val_takes = load_takes(shards, subsets, "validation")
+        train_takes = load_takes(shards, subsets, "train", take_cache(root))
+        val_takes = load_takes(shards, subsets, "validation", take_cache(root))
     except (RigMismatch, ValueError) as exc:
         raise UserError(str(exc), code=2) from None
     if not train_takes:

@@ -38,14 +38,20 @@ def _claim(work: Path, key: str, log) -> None:
     marker.write_text(key + "\n", encoding="utf-8")
 
 
+def take_cache(workspace: Path) -> Path:
+    """Where a workspace keeps its takes uncompressed for memory-mapping (a cache: deleting it costs one reload)."""
+    return workspace / ".a2f" / "cache" / "takes"
+
+
 def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays], dict]:
     manifest = read_manifest(shards)
+    cache = take_cache(shards.parent)  # shards/ sits in its workspace
     subsets = actor_subsets(manifest, actor)
     if not subsets:
         known = sorted({r["actor"] for r in (manifest.get("subsets") or {}).values()})
         raise ValueError(f"{shards}: no subset of actor {actor} (actors: {', '.join(known) or 'none'})")
-    train_takes = load_takes(shards, subsets, "train")
-    val_takes = load_takes(shards, subsets, "validation")
+    train_takes = load_takes(shards, subsets, "train", cache)
+    val_takes = load_takes(shards, subsets, "validation", cache)
     if not train_takes:
         raise ValueError(f"{shards}: no training takes for actor {actor} ({', '.join(subsets)})")
     rig = manifest["rigs"][manifest["subsets"][subsets[0]]["rig"]]
