@@ -113,3 +113,28 @@ def append_line(path: Path, line: str) -> None:
         os.fsync(fh.fileno())
     if new:
         sync_dir(path.parent)
+
+
+@contextmanager
+def placing_once(path: Path) -> Iterator[Path]:
+    """Yield an empty temporary folder to fill; on success it becomes `path` durably, unless another process placed
+    `path` first (then ours is discarded: content-addressed folders, such as a cache keyed by a hash, are equal)."""
+    path = Path(path)
+    tmp = temp_sibling(path)
+    _discard(tmp)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp.mkdir()
+    try:
+        yield tmp
+        sync_tree(tmp)
+        try:
+            os.rename(tmp, path)  # never replaces a folder that has files in it
+        except OSError:
+            if not path.is_dir():
+                raise
+            _discard(tmp)  # placed by another process meanwhile
+            return
+        sync_dir(path.parent)
+    except BaseException:
+        _discard(tmp)
+        raise

@@ -239,7 +239,7 @@ def _cached(cache: Path, sha: str, read) -> list[tuple[str, dict[str, np.ndarray
     folder = cache / f"v{CACHE_VERSION}" / sha
     if not (folder / "takes.json").is_file():  # written last: its presence means the folder is whole
         takes = read()
-        with durable.replacing(folder, folder=True) as tmp:
+        with durable.placing_once(folder) as tmp:  # two trainings may fill the same take at once
             for i, (_, a) in enumerate(takes):
                 np.save(tmp / f"{i}.padded.npy", pad_for_windows(a["features"], CACHE_WINDOW), allow_pickle=False)
                 for n in ("targets", "mask", "valid"):
