@@ -23,6 +23,12 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER_MINUTES = {"F1": 15, "F2": 15, "F3": 15, "F4": 15, "M1": 30, "M2": 30}
 
 
+def session_hours(ws: Path) -> float:
+    """Hours of session in a workspace: frames on the 30 FPS grid in its align reports (the takes' true length)."""
+    frames = sum(json.loads(p.read_text())["frames"] for p in (ws / "aligned").glob("*/*/align_report.json"))
+    return frames / 30 / 3600
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scale", type=float, default=1.0)
@@ -41,8 +47,7 @@ def main() -> None:
         proc = subprocess.run([*a2f, "run", "shard", "-j", str(args.jobs), *sets], check=True, capture_output=True,
                               text=True, cwd=REPO)
         wall = time.perf_counter() - t0
-        frames = sum(json.loads(p.read_text())["frames"] for p in (ws / "aligned").glob("*/*/align_report.json"))
-        hours = frames / 30 / 3600  # the takes' true durations, not their count
+        hours = session_hours(ws)  # the takes' true durations, not their count
         print(f"{len(takes)} takes ({hours:.2f} h of session, {hours * 3600 / len(takes):.0f} s a take), -j {args.jobs}")
         print("\n".join(line for line in proc.stderr.splitlines() if re.match(r"^(stage|import|align|qa|features|shard|total)\b", line)))
         print(f"capture (simulate + replay, not counted): {capture_s:.1f} s")

@@ -26,7 +26,10 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PAPER_MINUTES = {"F1": 15, "F2": 15, "F3": 15, "F4": 15, "M1": 30, "M2": 30}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from pipeline import PAPER_MINUTES, session_hours  # noqa: E402  (the paper's subsets; hours from align reports)
+
 INGEST = ("import", "align", "qa", "features", "shard")
 TAKE_S = 46.0  # a simulated take's mean length, to choose how many takes make the hours asked for
 LOADER = r"""
@@ -78,13 +81,8 @@ def _table(stderr: str) -> dict[str, dict]:
 def _seconds(text: str) -> float:
     if text == "-":
         return 0.0
-    m = re.match(r"^(?:(\d+)m)?\s*([\d.]+)s$", text) or re.match(r"^(\d+)m(\d+)s$", text)
+    m = re.match(r"^(?:(\d+)m)?([\d.]+)s$", text)  # a2f's "12.3s" or "1m05s"
     return (int(m.group(1) or 0) * 60 + float(m.group(2))) if m else float("nan")
-
-
-def _session_hours(ws: Path) -> float:
-    frames = sum(json.loads(p.read_text())["frames"] for p in (ws / "aligned").glob("*/*/align_report.json"))
-    return frames / 30 / 3600
 
 
 def ingest(hours: float, jobs: int, tmp: Path) -> dict:
@@ -101,7 +99,7 @@ def ingest(hours: float, jobs: int, tmp: Path) -> dict:
     proc = subprocess.run([*a2f, "run", "shard", "-j", str(jobs), *sets], check=True, capture_output=True, text=True,
                           cwd=REPO)
     wall = time.perf_counter() - t0
-    true_h = _session_hours(ws)
+    true_h = session_hours(ws)
     stages = _table(proc.stderr)
     for row in stages.values():
         row["s_per_hour"] = row["s"] / true_h

@@ -24,8 +24,7 @@ STAGE_KEYS = {"cmd", "deps", "outs", "params", "metrics", "plots", "wdir", "vars
               "always_changed", "frozen", "desc", "meta"}
 TOP_KEYS = {"stages", "vars", "params", "metrics", "plots", "artifacts", "datasets"}
 IGNORED_TOP = ("params", "metrics", "plots", "artifacts", "datasets")
-OUT_OPTIONS = {"cache", "persist", "remote", "push", "desc", "type", "labels", "meta", "checkpoint", "x", "y",
-               "template", "title", "x_label", "y_label", "header"}
+_URL = re.compile(r"^[a-z][a-z0-9+.-]*://")  # s3://, https://: not a workspace path
 _INTERP = re.compile(r"(?<!\\)\$\{\s*([^}]*?)\s*\}")
 FILES_KEY = P.FILES_KEY
 
@@ -110,16 +109,6 @@ def _lookup(ctx: dict[str, Any], expr: str, stage: str, key: str) -> Any:
     return node
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in tree.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def _text(value: Any, in_cmd: bool, stage: str, key: str) -> str:
     """A value put into a string as DVC does: a mapping in cmd becomes `--key value` flags (nested keys dotted, true
     a bare flag, false left out, a list its values after one flag); other lists and mappings are refused."""
@@ -127,7 +116,8 @@ def _text(value: Any, in_cmd: bool, stage: str, key: str) -> str:
         return "true" if value else "false"
     if isinstance(value, dict) and in_cmd:
         parts = []
-        for k, v in _flatten(value).items():
+        leaves = {k: v for k, v in P.flatten(value).items() if not isinstance(v, dict)}  # nested keys dotted
+        for k, v in leaves.items():
             if isinstance(v, bool):
                 parts += [f"--{k}"] if v else []
             elif isinstance(v, (list, tuple)):
@@ -254,7 +244,7 @@ def _paths(name: str, key: str, raw: Any, wdir: str, persist: list[str] | None =
             entry = path
         if not isinstance(entry, str) or not entry:
             raise _err(name, key, f"expected a path or {{path: options}}, got {entry!r}")
-        if re.match(r"^[a-z][a-z0-9+.-]*://", entry):
+        if _URL.match(entry):
             continue  # a URL (s3://, https://): not a workspace path; DVC's import/remote deps have no counterpart
         out.append(_join(wdir, entry, name, key) + ("/" if entry.endswith("/") else ""))
         if keep and persist is not None:
@@ -353,7 +343,7 @@ def load(root: Path, params: dict[str, Any]) -> DvcPipeline:
 
 def _load_file(root: Path, file: str, pipe: DvcPipeline, seen: set[str]) -> None:
     """Add one dvc.yaml's stages to `pipe`; its top-level vars and ${...} read its own folder's params.yaml."""
-    top = address(file, "") if file != DVC_FILE else None
+    top = address(file, "")  # the file's own top level, for errors: "" for ./dvc.yaml
     doc = P.load_yaml(root / file, file)
     if doc is None:
         return  # an empty dvc.yaml declares nothing, as for DVC
@@ -365,7 +355,7 @@ def _load_file(root: Path, file: str, pipe: DvcPipeline, seen: set[str]) -> None
     _note(pipe, seen, file, [f"top-level '{k}' kept and ignored (a2f has no counterpart)" for k in IGNORED_TOP if k in doc])
     folder = posixpath.dirname(file) or "."
     ctx = dict(pipe.params) if folder == "." else _folder_params(root, folder, top)
-    ctx = _vars(root, doc.get("vars"), top or "", ctx, folder)
+    ctx = _vars(root, doc.get("vars"), top, ctx, folder)
     raw = doc.get("stages") or {}
     if not isinstance(raw, dict):
         raise DvcError(f"{file}: key 'stages': expected a mapping of stage names")
@@ -380,10 +370,10 @@ def _load_file(root: Path, file: str, pipe: DvcPipeline, seen: set[str]) -> None
         _note(pipe, seen, file, _ignored(body.get("do", body)))
 
 
-def _folder_params(root: Path, folder: str, top: str | None) -> dict[str, Any]:
+def _folder_params(root: Path, folder: str, top: str) -> dict[str, Any]:
     """The params.yaml beside a sub-folder's dvc.yaml, for its ${...} (empty when there is none)."""
     path = f"{folder}/params.yaml"
-    return _read_vars_file(root, path, top or "", key="params") if (root / path).is_file() else {}
+    return _read_vars_file(root, path, top, key="params") if (root / path).is_file() else {}
 
 
 def _note(pipe: DvcPipeline, seen: set[str], file: str, kinds: list[str]) -> None:
@@ -409,6 +399,6 @@ def _ignored(body: dict) -> list[str]:
                     if opt == "persist":
                         continue  # honoured: the out stays in place while the command runs
                     found.append(f"{key} option '{opt}' kept and ignored (a2f has no cache or remote of its own)")
-            elif isinstance(entry, str) and re.match(r"^[a-z][a-z0-9+.-]*://", entry):
+            elif isinstance(entry, str) and _URL.match(entry):
                 found.append(f"{key} URL entries (like '{entry}') kept and ignored (not workspace paths)")
     return found

@@ -48,19 +48,12 @@ class _Peek(HashCache):
             return None
         is_dir = stat.S_ISDIR(st.st_mode)
         files = walk(full, base, self.root) if is_dir else [(base, st)]
-        if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or \
-                sum(f.st_size for _, f in files) != int(recorded.get("size", -1)):
+        pairs, size, missing = self._cached_digests(files)
+        if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or size != int(recorded.get("size", -1)):
             return False
-        digests = []
-        for sub, fst in files:
-            entry = self._entries.get(sub)
-            cached = entry is not None and entry[:3] == [fst.st_size, fst.st_mtime_ns, fst.st_ino]
-            digests.append((sub, entry[3] if cached else None, fst.st_mtime_ns))
-        if all(d is not None for _, d, _ in digests):  # every file's hash known: the exact answer
-            if is_dir:
-                return folder_hash(base, [(sub, d) for sub, d, _ in digests]) == recorded.get("hash")
-            return digests[0][1] == recorded.get("hash")
-        return all(mtime <= since_ns for _, _, mtime in digests)  # nothing written since the entry's run
+        if not missing:  # every file's hash known: the exact answer
+            return (folder_hash(base, pairs) if is_dir else pairs[0][1]) == recorded.get("hash")
+        return all(fst.st_mtime_ns <= since_ns for _, fst in files)  # nothing written since the entry's run
 
     @property
     def root_s(self) -> str:

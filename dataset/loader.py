@@ -136,12 +136,8 @@ def verify_files(root, manifest: dict, subsets: list[str] | None, split: str | N
     if is_remote(root):
         return _verify_remote(_Store(root), listed, subsets, split)
 
-    def chosen(rel: str) -> bool:
-        keys = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
-        return (not subsets or keys.get("subset") in subsets) and (not split or keys.get("split") == split)
-
     on_disk = {f.relative_to(root).as_posix(): f for f in root.rglob("*.parquet")}
-    for rel in sorted(r for r in set(on_disk) | set(listed) if chosen(r)):
+    for rel in sorted(r for r in set(on_disk) | set(listed) if _chosen(r, subsets, split)):
         path = root / rel
         if rel not in listed:
             raise ValueError(f"{path}: not listed in {root / MANIFEST} (rerun shard)")
@@ -151,8 +147,13 @@ def verify_files(root, manifest: dict, subsets: list[str] | None, split: str | N
             raise ValueError(f"{path}: sha256 differs from {root / MANIFEST}: truncated or edited since it was written (rerun shard)")
 
 
+def _partition(rel: str) -> dict[str, str]:
+    """The Hive partition keys of a part file's path (`subset=F1/split=train/...`)."""
+    return dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
+
+
 def _chosen(rel: str, subsets: list[str] | None, split: str | None) -> bool:
-    keys = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p)
+    keys = _partition(rel)
     return (not subsets or keys.get("subset") in subsets) and (not split or keys.get("split") == split)
 
 
@@ -204,7 +205,7 @@ def load_takes(root, subsets: list[str] | None = None, split: str | None = None,
     listed = manifest.get("files") or {}
     out = []
     for rel in sorted(r for r in listed if _chosen(r, subsets, split)):
-        subset = dict(p.split("=", 1) for p in rel.split("/")[:-1] if "=" in p).get("subset", "")
+        subset = _partition(rel).get("subset", "")
         read = lambda rel=rel: _read_file(store, rel, dim, width)  # noqa: E731
         takes = _cached(Path(cache), listed[rel]["sha256"], read) if cache is not None else read()
         out += [TakeArrays(take, subset, a["features"], a["targets"], a["mask"], a["valid"], rig, a.get("padded"))
@@ -245,14 +246,15 @@ def _cached(cache: Path, sha: str, read) -> list[tuple[str, dict[str, np.ndarray
                 for n in ("targets", "mask", "valid"):
                     np.save(tmp / f"{i}.{n}.npy", a[n], allow_pickle=False)
             (tmp / "takes.json").write_text(json.dumps([t for t, _ in takes]))
-    for attempt in range(3):  # another process may be putting the same file's takes in place at this instant
+    tries = 3  # another process may be putting the same file's takes in place at this instant
+    while True:
         try:
             return [(take, _mapped(folder, i)) for i, take in enumerate(json.loads((folder / "takes.json").read_text()))]
         except FileNotFoundError:
-            if attempt == 2:
+            tries -= 1
+            if not tries:
                 raise
             time.sleep(0.05)
-    return []
 
 
 def _mapped(folder: Path, i: int) -> dict[str, np.ndarray]:

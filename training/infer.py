@@ -256,7 +256,7 @@ def cmd_infer(args) -> int:
 
     try:
         animator = Animator.load(Path(args.checkpoint))
-        animator.precision = getattr(args, "precision", "fp32")
+        animator.precision = args.precision
         audio = load_audio_44k(Path(args.audio))
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None
