@@ -63,6 +63,17 @@ def timed(argv: list[str], cwd: Path, repeat: int = 5) -> float:
     return statistics.median(times)
 
 
+def alternating(commands: list[list[str]], cwd: Path, repeat: int = 7) -> list[float]:
+    """Median wall time of each command, run in turn `repeat` times (so neither gains from running first)."""
+    times: list[list[float]] = [[] for _ in commands]
+    for _ in range(repeat):
+        for argv, out in zip(commands, times):
+            t0 = time.perf_counter()
+            subprocess.run(argv, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
+            out.append(time.perf_counter() - t0)
+    return [statistics.median(t) for t in times]
+
+
 def hash_all(root: Path, algo: str) -> float:
     """Seconds to read and hash every file (page cache warm)."""
     t0 = time.perf_counter()
@@ -93,6 +104,7 @@ def measure(base: Path, files: int, kb: int) -> list[tuple[str, float]]:
         times = []
         for _ in range(3):
             cache.unlink(missing_ok=True)
+            (ws / ".a2f" / "pathcache.json").unlink(missing_ok=True)  # and the deps' own hashes
             t0 = time.perf_counter()
             subprocess.run([*a2f, cmd], cwd=REPO, check=True, capture_output=True, env=ENV)
             times.append(time.perf_counter() - t0)
@@ -101,8 +113,8 @@ def measure(base: Path, files: int, kb: int) -> list[tuple[str, float]]:
     rows = [("md5 of every file (page cache)", md5), ("xxh3 of every file (page cache)", xxh),
             ("python startup alone", timed([sys.executable, "-c", "pass"], REPO)),
             ("a2f status, cold hash cache", cold("status")), ("a2f run no-op, cold hash cache", cold("run")),
-            ("a2f status, warm hash cache", timed([*a2f, "status"], REPO)),
-            ("a2f run no-op, warm hash cache", timed([*a2f, "run"], REPO))]
+            *zip(("a2f status, warm hash cache", "a2f run no-op, warm hash cache"),
+                 alternating([[*a2f, "status"], [*a2f, "run"]], REPO))]
     dvc = shutil.which("dvc") or str(Path(sys.executable).with_name("dvc"))
     if Path(dvc).is_file():
         dws = base / f"dvc-{files}"
@@ -115,8 +127,7 @@ def measure(base: Path, files: int, kb: int) -> list[tuple[str, float]]:
         t0 = time.perf_counter()
         subprocess.run([dvc, "repro", "-q"], cwd=dws, check=True, capture_output=True)
         rows.append(("dvc repro, first run", time.perf_counter() - t0))
-        rows.append(("dvc status, warm", timed([dvc, "status"], dws, 3)))
-        rows.append(("dvc repro no-op, warm", timed([dvc, "repro"], dws, 3)))
+        rows.extend(zip(("dvc status, warm", "dvc repro no-op, warm"), alternating([[dvc, "status"], [dvc, "repro"]], dws, 5)))
         shutil.rmtree(dws, ignore_errors=True)
     shutil.rmtree(ws, ignore_errors=True)
     return rows
@@ -143,7 +154,8 @@ def main() -> None:
         noop = by["a2f run no-op, warm hash cache"]
         line = f"  warm no-op run {noop:.3f} s ({'under' if noop < 1 else 'NOT under'} 1 s)"
         if "dvc status, warm" in by:
-            line += (f"; dvc status {by['dvc status, warm'] / by['a2f status, warm hash cache']:.1f}x a2f status, "
+            line += (f"; dvc status {by['dvc status, warm'] / noop:.1f}x the no-op run and "
+                     f"{by['dvc status, warm'] / by['a2f status, warm hash cache']:.1f}x a2f status, "
                      f"dvc repro no-op {by['dvc repro no-op, warm'] / noop:.1f}x a2f run no-op")
         print(line, flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

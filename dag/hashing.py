@@ -9,8 +9,10 @@ import json
 import os
 import threading
 import time
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
+from stat import S_ISDIR
 
 import xxhash
 
@@ -20,6 +22,9 @@ from .fsutil import atomic_write_bytes
 
 CACHE_VERSION = 1
 _CHUNK = 1 << 20
+_DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | getattr(os, "O_CLOEXEC", 0)
+_SKIP = (".a2f-tmp", ".a2f-old", ".a2f-bak")  # runner temp entries, never hashed
+_INO_MASK = (1 << 63) - 1  # inodes as signed 64-bit numbers in the listing stamp
 _RACY_NS = 2_000_000_000  # files touched this recently are re-hashed next time (racy-clean guard)
 
 
@@ -63,22 +68,30 @@ def _no_gc():
 
 
 class HashCache:
-    """Per-workspace cache of file hashes, persisted as JSON under .a2f/."""
+    """Per-workspace cache of file hashes, persisted as JSON under .a2f/, and a small one of the deps' and outs' own
+    hashes (files by stat, folders by their listing's stats), so a no-op run never loads the per-file entries."""
 
     def __init__(self, root: Path) -> None:
         self.root = root
         self.path = root / ".a2f" / "hashcache.json"
+        self.paths_path = root / ".a2f" / "pathcache.json"
         self._lock = threading.Lock()
-        self._entries: dict[str, list] = {}
+        self._load_lock = threading.Lock()
+        self._file_entries: dict[str, list] | None = None  # read on first need
         self._dirty = False
+        # "dir/": [listing stamp, hash, size, files]; "file": [size, mtime_ns, inode, hash]
+        self._paths: dict[str, list] = _read_cache(self.paths_path)
+        self._paths_dirty = False
         self.hashed_bytes = 0
-        try:
-            with _no_gc():
-                doc = json.loads(self.path.read_bytes())
-            if doc.get("version") == CACHE_VERSION:
-                self._entries = doc["files"]
-        except (OSError, ValueError, KeyError, AttributeError):
-            self._entries = {}
+
+    @property
+    def _entries(self) -> dict[str, list]:
+        """Per-file entries: path -> [size, mtime_ns, inode, digest]."""
+        if self._file_entries is None:
+            with self._load_lock:
+                if self._file_entries is None:
+                    self._file_entries = _read_cache(self.path)
+        return self._file_entries
 
     def file_hash(self, rel: str, st: os.stat_result) -> str:
         """Hash of the file at workspace-relative `rel`, from cache when its stat is unchanged."""
@@ -107,15 +120,47 @@ class HashCache:
             st = full.stat()
         except (FileNotFoundError, NotADirectoryError):
             return PathHash(rel, None)
-        if not os.path.isdir(full):
-            return PathHash(rel, self.file_hash(rel.rstrip("/"), st), st.st_size, 1)
         base = rel.rstrip("/")
+        if not S_ISDIR(st.st_mode):
+            known = self.known_file(base, st)
+            if known is None:
+                known = (self.file_hash(base, st), st.st_size, 1)
+                self._remember(base, [st.st_size, st.st_mtime_ns, st.st_ino, known[0]], st.st_mtime_ns)
+            return PathHash(rel, *known)
         with _no_gc():
             files = walk(full, base, self.root)
+            stamp = listing_stamp(files)
+            known = self.known_folder(base, stamp)
+            if known is not None:
+                return PathHash(rel, *known)
             pairs, size, missing = self._cached_digests(files)
         for i in missing:  # changed or new files: hashed now (and cached)
             pairs[i] = (files[i][0], self.file_hash(*files[i]))
-        return PathHash(rel, folder_hash(base, pairs), size, len(files))
+        digest = folder_hash(base, pairs)
+        self._remember(base + "/", [stamp, digest, size, len(files)], max((st.st_mtime_ns for _, st in files), default=0))
+        return PathHash(rel, digest, size, len(files))
+
+    def known_folder(self, base: str, stamp: str) -> tuple[str, int, int] | None:
+        """(hash, size, files) of a folder whose listing's stats are those recorded with them, else None."""
+        with self._lock:
+            entry = self._paths.get(base + "/")
+        return (entry[1], entry[2], entry[3]) if entry is not None and entry[0] == stamp else None
+
+    def known_file(self, base: str, st: os.stat_result) -> tuple[str, int, int] | None:
+        """(hash, size, 1) of a dep or out file whose stat is the one recorded with its hash, else None."""
+        with self._lock:
+            entry = self._paths.get(base)
+        sig = [st.st_size, st.st_mtime_ns, st.st_ino]
+        return (entry[3], st.st_size, 1) if entry is not None and entry[:3] == sig else None
+
+    def _remember(self, key: str, entry: list, newest_ns: int) -> None:
+        """Keep a dep's or out's hash unless a file in it was written within the racy window (then forget it)."""
+        with self._lock:
+            if time.time_ns() - newest_ns > _RACY_NS:
+                self._paths[key] = entry
+            elif self._paths.pop(key, None) is None:
+                return
+            self._paths_dirty = True
 
     def _cached_digests(self, files: list[tuple[str, os.stat_result]]) -> tuple[list, int, list[int]]:
         """(path, cached digest) per file whose stat is unchanged ((path, None) where it must be hashed), the total
@@ -137,22 +182,53 @@ class HashCache:
         return out, size, missing
 
     def save(self) -> None:
-        """Persist the cache if anything changed (atomically)."""
-        with self._lock:
-            if not self._dirty:
-                return
-            blob = json.dumps({"version": CACHE_VERSION, "files": self._entries}, separators=(",", ":")).encode()
-            self._dirty = False
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(self.path, blob, fsync=False)
+        """Persist the caches that changed (atomically)."""
+        for path, attr, dirty in ((self.path, "_file_entries", "_dirty"), (self.paths_path, "_paths", "_paths_dirty")):
+            with self._lock:
+                if not getattr(self, dirty):
+                    continue
+                blob = json.dumps({"version": CACHE_VERSION, "files": getattr(self, attr)}, separators=(",", ":")).encode()
+                setattr(self, dirty, False)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, blob, fsync=False)
 
     def forget(self, prefix: str) -> None:
-        """Drop cached entries under a removed path."""
+        """Drop cached entries under a removed path (and folders' entries that listed it)."""
         prefix = prefix.rstrip("/")
+        entries = self._entries
         with self._lock:
-            for key in [k for k in self._entries if k == prefix or k.startswith(prefix + "/")]:
-                del self._entries[key]
+            for key in [k for k in entries if k == prefix or k.startswith(prefix + "/")]:
+                del entries[key]
                 self._dirty = True
+            for key in [k for k in self._paths if _overlaps(k.rstrip("/"), prefix)]:
+                del self._paths[key]
+                self._paths_dirty = True
+
+
+def _overlaps(a: str, b: str) -> bool:
+    """Whether one workspace-relative path is the other or inside it."""
+    return a == b or a.startswith(b + "/") or b.startswith(a + "/")
+
+
+def _read_cache(path: Path) -> dict[str, list]:
+    """A cache file's entries, or none when it is missing, unreadable or of another version."""
+    try:
+        with _no_gc():
+            doc = json.loads(path.read_bytes())
+        if doc.get("version") == CACHE_VERSION and isinstance(doc.get("files"), dict):
+            return doc["files"]
+    except (OSError, ValueError, AttributeError):
+        pass
+    return {}
+
+
+def listing_stamp(files: list[tuple[str, os.stat_result]]) -> str:
+    """A digest of a folder's listing with each file's size, mtime and inode: equal stamps, equal contents (as far
+    as the per-file cache can tell)."""
+    h = xxhash.xxh3_128("\0".join([sub for sub, _ in files]).encode())
+    numbers = [x for _, st in files for x in (st.st_size, st.st_mtime_ns, st.st_ino & _INO_MASK)]
+    h.update(array("q", numbers).tobytes())
+    return h.hexdigest()
 
 
 def folder_hash(base: str, digests: list[tuple[str, str]]) -> str:
@@ -181,31 +257,42 @@ def walk(full: Path | str, rel: str, root: Path) -> list[tuple[str, os.stat_resu
     real_root = _real_root(str(root))
     stack: list[tuple[str, str, tuple[str, ...] | None]] = [(str(full), rel, None)]  # real paths found when needed
     found: list[tuple[str, os.stat_result]] = []
-    add = found.append
-    skip = (".a2f-tmp", ".a2f-old", ".a2f-bak")
     while stack:
         path, relp, above = stack.pop()
-        prefix = relp + "/"
-        with os.scandir(path) as it:
-            for entry in it:
-                name = entry.name
-                if name.endswith(skip):
-                    continue
-                if not entry.is_dir():
-                    try:
-                        add((prefix + name, entry.stat()))
-                    except FileNotFoundError:
-                        pass
-                    continue
-                sub = prefix + name
-                if above is None:  # the top folder's real path, needed only once it has a folder inside
-                    above = (os.path.realpath(path),)
-                real = os.path.realpath(entry.path) if entry.is_symlink() else os.path.join(above[-1], name)
-                if entry.is_symlink():
-                    if real != real_root and not real.startswith(real_root + os.sep):
-                        raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)
-                    if any(a == real or a.startswith(real + os.sep) for a in above):  # leads to itself or above
-                        raise UserError(f"{sub}: a symlink loop (it leads back to {os.path.relpath(real, real_root)})", code=2)
-                stack.append((entry.path, sub, (*above, real)))
+        fd = os.open(path, _DIR_FLAGS)  # entries stat'ed relative to their folder (fstatat): no path lookup per file
+        try:
+            with os.scandir(fd) as it:
+                folders = _scan(it, relp + "/", found)
+        finally:
+            os.close(fd)
+        for name, sub, is_link in folders:
+            if above is None:  # the top folder's real path, needed only once it has a folder inside
+                above = (os.path.realpath(path),)
+            entry_path = os.path.join(path, name)
+            real = os.path.realpath(entry_path) if is_link else os.path.join(above[-1], name)
+            if is_link:
+                if real != real_root and not real.startswith(real_root + os.sep):
+                    raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)
+                if any(a == real or a.startswith(real + os.sep) for a in above):  # leads to itself or above
+                    raise UserError(f"{sub}: a symlink loop (it leads back to {os.path.relpath(real, real_root)})", code=2)
+            stack.append((entry_path, sub, (*above, real)))
     found.sort(key=_first)
     return found
+
+
+def _scan(it, prefix: str, found: list) -> list[tuple[str, str, bool]]:
+    """Add one folder's files (path, stat) to `found`; its sub-folders as (name, path, is a link)."""
+    add = found.append
+    folders = []
+    for entry in it:
+        name = entry.name
+        if name.endswith(_SKIP):
+            continue
+        if not entry.is_dir():
+            try:
+                add((prefix + name, entry.stat()))
+            except FileNotFoundError:
+                pass
+        else:
+            folders.append((name, prefix + name, entry.is_symlink()))
+    return folders

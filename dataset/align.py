@@ -62,7 +62,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
     """The aligned frame table, 44.1 kHz audio (float32, len = frames x 1470) and the report."""
     session = Session.read(raw)
     path = imported / "blendshapes.parquet"
-    table = pq.read_table(path)
+    table = pq.ParquetFile(path).read()  # one file: read_table would import pyarrow.dataset (0.45 s per worker)
     check(table, IMPORTED, str(path))
     rig = rig_of(table, str(path))
     t = table.column("time").to_numpy()

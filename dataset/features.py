@@ -134,12 +134,12 @@ def cepstra(mel: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
 def with_deltas(coeffs: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
     """Coefficients, then their deltas up to order p.deltas (Savitzky-Golay over p.delta_width frames, polynomial
     fits at the two ends), float64."""
-    from scipy.signal import savgol_filter
+    from .filters import savgol
 
     parts = [coeffs]
     for order in range(1, p.deltas + 1):
         if len(coeffs) >= p.delta_width:
-            parts.append(savgol_filter(coeffs, p.delta_width, polyorder=order, deriv=order, axis=0, mode="interp"))
+            parts.append(savgol(coeffs, p.delta_width, polyorder=order, deriv=order, axis=0))
         else:
             parts.append(np.zeros_like(coeffs))
     return np.concatenate(parts, axis=1)

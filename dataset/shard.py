@@ -32,7 +32,7 @@ TAKE_META = b"a2f.take"  # the take's subset, actor, face region, pinned split a
 def take_features(aligned: Path, take_id: str, p: FeatureParams) -> tuple[pa.Table, Rig]:
     """One take's shard rows (MFCC of its aligned audio beside its aligned targets) and its rig."""
     path = aligned / "frames.parquet"
-    frames = pq.read_table(path)
+    frames = pq.ParquetFile(path).read()  # one file: no pyarrow.dataset import
     check(frames, ALIGNED, str(path))
     rig = rig_of(frames, str(path))
     audio, rate = read_mono(aligned / "audio.wav")

@@ -115,21 +115,22 @@ def estimate_offset(audio: np.ndarray, mouth: np.ndarray, valid: np.ndarray, lea
     levels alone correlate at one syllable's distance almost as well as at the true lag.
     """
     import soxr
-    from scipy.signal import butter, savgol_filter, sosfiltfilt
+
+    from .filters import bandpass_zero_phase, savgol
 
     if rate % (3 * fine_hz) == 0 and rate // 3 > 2 * 3000 * 1.2:
         # the 300-3000 Hz band needs a third of 44.1 kHz: filter a third of the samples (the costliest step)
         audio, rate = soxr.resample(audio.astype(np.float32), rate, rate // 3, quality="MQ"), rate // 3
     hop = rate // fine_hz
-    band = sosfiltfilt(butter(4, [300, 3000], "bandpass", fs=rate, output="sos"), audio.astype(np.float64))
+    band = bandpass_zero_phase(audio, 300, 3000, rate, order=4).astype(np.float64)
     t_grid = np.arange(len(mouth)) / fps
     env = energy_envelope(band, hop)
     t_fine = np.arange(len(env)) / fine_hz
     m = np.interp(t_fine, t_grid, mouth)
     ok = np.interp(t_fine, t_grid, valid.astype(float)) > 0.99
     win = int(0.05 * fine_hz) | 1
-    env = savgol_filter(env, win, 2, deriv=1)
-    m = savgol_filter(m, win, 2, deriv=1)
+    env = savgol(env, win, 2, deriv=1)
+    m = savgol(m, win, 2, deriv=1)
     max_lag = int(max_s * fine_hz)
     lags = np.arange(-max_lag, max_lag + 1)
     r = np.full(len(lags), np.nan)

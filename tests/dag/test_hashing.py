@@ -68,3 +68,47 @@ def test_links_out_of_the_workspace_are_not_followed(ws, tmp_path_factory):
     os.symlink(outside, ws / "data" / "a" / "archive")
     proc = a2f(ws, "status")
     assert proc.returncode == 2 and "data/a/archive: a symlink to" in proc.stderr and "outside the workspace" in proc.stderr
+
+
+def test_unchanged_folder_is_known_from_its_listing_alone(tmp_path):
+    _make(tmp_path)
+    first = HashCache(tmp_path)
+    recorded = first.hash_path("d/")
+    first.save()
+    (tmp_path / ".a2f" / "hashcache.json").unlink()  # the per-file entries gone: only the listing stamp is left
+    again = HashCache(tmp_path)
+    assert again.hash_path("d/") == recorded and again.hashed_bytes == 0
+
+
+def test_in_place_edit_of_a_file_in_a_known_folder_is_seen(tmp_path):
+    _make(tmp_path)
+    cache = HashCache(tmp_path)
+    before = cache.hash_path("d/")
+    cache.save()
+    target = tmp_path / "d" / "sub" / "f1.bin"
+    with open(target, "r+b") as fh:  # same size, same inode, new bytes
+        fh.write(b"x" * 10)
+    os.utime(target, (1_600_000_100, 1_600_000_100))
+    after = HashCache(tmp_path).hash_path("d/")
+    assert after.hash != before.hash and (after.size, after.nfiles) == (before.size, before.nfiles)
+
+
+def test_racy_files_are_not_remembered_by_stat(tmp_path):
+    """A file written within the last 2 s could change again with the same mtime (coarse clocks): neither it nor its
+    folder is trusted by stat next time, so an edit that keeps size, inode and mtime is still seen."""
+    (tmp_path / "d").mkdir()
+    fresh = tmp_path / "d" / "fresh.bin"
+    fresh.write_bytes(b"a" * 100)
+    single = tmp_path / "one.bin"
+    single.write_bytes(b"b" * 100)
+    cache = HashCache(tmp_path)
+    before = cache.hash_path("d/").hash, cache.hash_path("one.bin").hash
+    cache.save()
+    for path, byte in ((fresh, b"c"), (single, b"d")):
+        st = path.stat()
+        with open(path, "r+b") as fh:
+            fh.write(byte * 100)
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    again = HashCache(tmp_path)
+    after = again.hash_path("d/").hash, again.hash_path("one.bin").hash
+    assert after[0] != before[0] and after[1] != before[1]
