@@ -128,11 +128,12 @@ class HashCache:
                 self._remember(base, [st.st_size, st.st_mtime_ns, st.st_ino, known[0]], st.st_mtime_ns)
             return PathHash(rel, *known)
         with _no_gc():
-            files = walk(full, base, self.root)
+            files = walk(full, base, self.root, ordered=False)
             stamp = listing_stamp(files)
             known = self.known_folder(base, stamp)
             if known is not None:
                 return PathHash(rel, *known)
+            files.sort(key=_first)
             pairs, size, missing = self._cached_digests(files)
         for i in missing:  # changed or new files: hashed now (and cached)
             pairs[i] = (files[i][0], self.file_hash(*files[i]))
@@ -223,8 +224,8 @@ def _read_cache(path: Path) -> dict[str, list]:
 
 
 def listing_stamp(files: list[tuple[str, os.stat_result]]) -> str:
-    """A digest of a folder's listing with each file's size, mtime and inode: equal stamps, equal contents (as far
-    as the per-file cache can tell)."""
+    """A digest of a folder's listing (in walk order, sorted or not) with each file's size, mtime and inode: equal
+    stamps, equal contents (as far as the per-file cache can tell); a listing in another order only misses."""
     h = xxhash.xxh3_128("\0".join([sub for sub, _ in files]).encode())
     numbers = [x for _, st in files for x in (st.st_size, st.st_mtime_ns, st.st_ino & _INO_MASK)]
     h.update(array("q", numbers).tobytes())
@@ -247,8 +248,9 @@ def _first(pair: tuple) -> str:
     return pair[0]
 
 
-def walk(full: Path | str, rel: str, root: Path) -> list[tuple[str, os.stat_result]]:
-    """(relative path, stat) of every file under a folder, sorted, skipping runner temp entries.
+def walk(full: Path | str, rel: str, root: Path, ordered: bool = True) -> list[tuple[str, os.stat_result]]:
+    """(relative path, stat) of every file under a folder, sorted (or in the file system's listing order, which
+    stays the same while a folder is unchanged), skipping runner temp entries.
 
     Links to folders are followed only inside the workspace, and a link back into a folder already on
     the way down is a loop: both are a one-line UserError naming the link. Only links are resolved: a
@@ -276,7 +278,8 @@ def walk(full: Path | str, rel: str, root: Path) -> list[tuple[str, os.stat_resu
                 if any(a == real or a.startswith(real + os.sep) for a in above):  # leads to itself or above
                     raise UserError(f"{sub}: a symlink loop (it leads back to {os.path.relpath(real, real_root)})", code=2)
             stack.append((entry_path, sub, (*above, real)))
-    found.sort(key=_first)
+    if ordered:
+        found.sort(key=_first)
     return found
 
 

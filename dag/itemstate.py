@@ -47,11 +47,12 @@ class _Peek(HashCache):
         except OSError:
             return None
         is_dir = stat.S_ISDIR(st.st_mode)
-        files = walk(full, base, self.root) if is_dir else [(base, st)]
+        files = walk(full, base, self.root, ordered=False) if is_dir else [(base, st)]
         known = self.known_folder(base, listing_stamp(files)) if is_dir else self.known_file(base, st)
         if known is not None:  # the stats are those its hash was taken with
             return (known[0], known[1], known[2]) == (recorded.get("hash"), int(recorded.get("size", -1)),
                                                       int(recorded.get("nfiles", 1)))
+        files.sort(key=lambda pair: pair[0])
         pairs, size, missing = self._cached_digests(files)
         if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or size != int(recorded.get("size", -1)):
             return False
