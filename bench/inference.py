@@ -146,6 +146,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     devices = ["cpu"] + (["cuda"] if args.cuda and torch.cuda.is_available() else [])
+    if args.cuda and "cuda" not in devices:
+        print("--cuda: no CUDA device here (torch.cuda.is_available() is False): GPU not measured")
+    elif args.cuda:
+        print(f"GPU: {torch.cuda.get_device_name(0)}")
     audio = (np.random.default_rng(0).normal(0, 0.1, 44100 * 10)).astype(np.float32)
     print(f"torch {torch.__version__}, {args.threads} CPU threads; paper (GTX 1080): 0.14 ms network + 0.52 ms features per window")
     print("device  hidden  batched_ms/window  windows/s  single_ms  stream_ms/frame(features+net)")
