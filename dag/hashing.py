@@ -24,7 +24,7 @@ CACHE_VERSION = 1
 _CHUNK = 1 << 20
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | getattr(os, "O_CLOEXEC", 0)
 _SKIP = (".a2f-tmp", ".a2f-old", ".a2f-bak")  # runner temp entries, never hashed
-_INO_MASK = (1 << 63) - 1  # inodes as signed 64-bit numbers in the listing stamp
+_U64 = (1 << 64) - 1  # stat numbers as unsigned 64-bit in the listing stamp (mtimes before 1970 or after 2262)
 _RACY_NS = 2_000_000_000  # files touched this recently are re-hashed next time (racy-clean guard)
 
 
@@ -93,18 +93,19 @@ class HashCache:
                     self._file_entries = _read_cache(self.path)
         return self._file_entries
 
-    def file_hash(self, rel: str, st: os.stat_result) -> str:
-        """Hash of the file at workspace-relative `rel`, from cache when its stat is unchanged."""
+    def file_hash(self, rel: str, st: os.stat_result, stat_at_ns: int | None = None) -> str:
+        """Hash of the file at workspace-relative `rel`, from cache when its stat is unchanged; `stat_at_ns`: a clock
+        reading taken before `st` was (the racy guard compares the file's mtime with it)."""
+        before = time.time_ns() if stat_at_ns is None else stat_at_ns
         sig = [st.st_size, st.st_mtime_ns, st.st_ino]
         with self._lock:
             entry = self._entries.get(rel)
         if entry is not None and entry[:3] == sig:
             return entry[3]
         digest = hash_file_content(self.root / rel)
-        now = time.time_ns()
         with self._lock:
             self.hashed_bytes += st.st_size
-            if now - st.st_mtime_ns > _RACY_NS:
+            if before - st.st_mtime_ns > _RACY_NS:
                 self._entries[rel] = sig + [digest]
                 self._dirty = True
             elif rel in self._entries:
@@ -116,6 +117,7 @@ class HashCache:
         """Hash of a dep or out: a file's content hash, or a folder's hash over its sorted listing."""
         faults.point("hash")
         full = self.root / rel.rstrip("/")
+        t0 = time.time_ns()  # before any stat: a file is trusted by its stat only if written 2 s before this
         try:
             st = full.stat()
         except (FileNotFoundError, NotADirectoryError):
@@ -124,8 +126,8 @@ class HashCache:
         if not S_ISDIR(st.st_mode):
             known = self.known_file(base, st)
             if known is None:
-                known = (self.file_hash(base, st), st.st_size, 1)
-                self._remember(base, [st.st_size, st.st_mtime_ns, st.st_ino, known[0]], st.st_mtime_ns)
+                known = (self.file_hash(base, st, t0), st.st_size, 1)
+                self._remember(base, [st.st_size, st.st_mtime_ns, st.st_ino, known[0]], st.st_mtime_ns, t0)
             return PathHash(rel, *known)
         with _no_gc():
             files = walk(full, base, self.root, ordered=False)
@@ -136,28 +138,30 @@ class HashCache:
             files.sort(key=_first)
             pairs, size, missing = self._cached_digests(files)
         for i in missing:  # changed or new files: hashed now (and cached)
-            pairs[i] = (files[i][0], self.file_hash(*files[i]))
+            pairs[i] = (files[i][0], self.file_hash(*files[i], t0))
         digest = folder_hash(base, pairs)
-        self._remember(base + "/", [stamp, digest, size, len(files)], max((st.st_mtime_ns for _, st in files), default=0))
+        newest = max((st.st_mtime_ns for _, st in files), default=0)
+        self._remember(base + "/", [stamp, digest, size, len(files)], newest, t0)
         return PathHash(rel, digest, size, len(files))
 
     def known_folder(self, base: str, stamp: str) -> tuple[str, int, int] | None:
         """(hash, size, files) of a folder whose listing's stats are those recorded with them, else None."""
         with self._lock:
             entry = self._paths.get(base + "/")
-        return (entry[1], entry[2], entry[3]) if entry is not None and entry[0] == stamp else None
+        return (entry[1], entry[2], entry[3]) if _entry_ok(entry) and entry[0] == stamp else None
 
     def known_file(self, base: str, st: os.stat_result) -> tuple[str, int, int] | None:
         """(hash, size, 1) of a dep or out file whose stat is the one recorded with its hash, else None."""
         with self._lock:
             entry = self._paths.get(base)
         sig = [st.st_size, st.st_mtime_ns, st.st_ino]
-        return (entry[3], st.st_size, 1) if entry is not None and entry[:3] == sig else None
+        return (entry[3], st.st_size, 1) if _entry_ok(entry) and entry[:3] == sig else None
 
-    def _remember(self, key: str, entry: list, newest_ns: int) -> None:
-        """Keep a dep's or out's hash unless a file in it was written within the racy window (then forget it)."""
+    def _remember(self, key: str, entry: list, newest_ns: int, stat_at_ns: int) -> None:
+        """Keep a dep's or out's hash unless a file in it was written within the racy window before its stats were
+        taken (then forget it)."""
         with self._lock:
-            if time.time_ns() - newest_ns > _RACY_NS:
+            if stat_at_ns - newest_ns > _RACY_NS:
                 self._paths[key] = entry
             elif self._paths.pop(key, None) is None:
                 return
@@ -206,6 +210,11 @@ class HashCache:
                 self._paths_dirty = True
 
 
+def _entry_ok(entry: object) -> bool:
+    """Whether a path-cache entry has the four fields it is read for (a hand-edited file only misses)."""
+    return isinstance(entry, list) and len(entry) == 4
+
+
 def _overlaps(a: str, b: str) -> bool:
     """Whether one workspace-relative path is the other or inside it."""
     return a == b or a.startswith(b + "/") or b.startswith(a + "/")
@@ -227,8 +236,8 @@ def listing_stamp(files: list[tuple[str, os.stat_result]]) -> str:
     """A digest of a folder's listing (in walk order, sorted or not) with each file's size, mtime and inode: equal
     stamps, equal contents (as far as the per-file cache can tell); a listing in another order only misses."""
     h = xxhash.xxh3_128("\0".join([sub for sub, _ in files]).encode())
-    numbers = [x for _, st in files for x in (st.st_size, st.st_mtime_ns, st.st_ino & _INO_MASK)]
-    h.update(array("q", numbers).tobytes())
+    numbers = [x & _U64 for _, st in files for x in (st.st_size, st.st_mtime_ns, st.st_ino)]
+    h.update(array("Q", numbers).tobytes())
     return h.hexdigest()
 
 

@@ -112,3 +112,24 @@ def test_racy_files_are_not_remembered_by_stat(tmp_path):
     again = HashCache(tmp_path)
     after = again.hash_path("d/").hash, again.hash_path("one.bin").hash
     assert after[0] != before[0] and after[1] != before[1]
+
+
+def test_mtimes_before_1970_and_after_2262_are_hashed_and_known(tmp_path):
+    _make(tmp_path, n=4)
+    far, early = 10_413_792_000 * 10**9, -315_619_200 * 10**9  # 2300-01-01 and 1960-01-01
+    os.utime(tmp_path / "d" / "f0.bin", ns=(far, far))
+    os.utime(tmp_path / "d" / "f2.bin", ns=(early, early))
+    first = HashCache(tmp_path)
+    recorded = first.hash_path("d/")
+    first.save()
+    again = HashCache(tmp_path)
+    assert again.hash_path("d/") == recorded
+
+
+def test_a_damaged_path_cache_only_misses(tmp_path):
+    _make(tmp_path, n=4)
+    first = HashCache(tmp_path)
+    recorded = first.hash_path("d/")
+    first.save()
+    (tmp_path / ".a2f" / "pathcache.json").write_text('{"version": 1, "files": {"d/": ["x"], "d/f0.bin": 3}}')
+    assert HashCache(tmp_path).hash_path("d/") == recorded
