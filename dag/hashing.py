@@ -97,7 +97,7 @@ class HashCache:
         """Hash of the file at workspace-relative `rel`, from cache when its stat is unchanged; `stat_at_ns`: a clock
         reading taken before `st` was (the racy guard compares the file's mtime with it)."""
         before = time.time_ns() if stat_at_ns is None else stat_at_ns
-        sig = [st.st_size, st.st_mtime_ns, st.st_ino]
+        sig = _sig(st)
         with self._lock:
             entry = self._entries.get(rel)
         if entry is not None and entry[:3] == sig:
@@ -105,12 +105,7 @@ class HashCache:
         digest = hash_file_content(self.root / rel)
         with self._lock:
             self.hashed_bytes += st.st_size
-            if before - st.st_mtime_ns > _RACY_NS:
-                self._entries[rel] = sig + [digest]
-                self._dirty = True
-            elif rel in self._entries:
-                del self._entries[rel]
-                self._dirty = True
+            self._dirty |= _keep(self._entries, rel, sig + [digest], before - st.st_mtime_ns > _RACY_NS)
         return digest
 
     def hash_path(self, rel: str) -> PathHash:
@@ -123,19 +118,14 @@ class HashCache:
         except (FileNotFoundError, NotADirectoryError):
             return PathHash(rel, None)
         base = rel.rstrip("/")
-        if not S_ISDIR(st.st_mode):
-            known = self.known_file(base, st)
-            if known is None:
-                known = (self.file_hash(base, st, t0), st.st_size, 1)
-                self._remember(base, [st.st_size, st.st_mtime_ns, st.st_ino, known[0]], st.st_mtime_ns, t0)
-            return PathHash(rel, *known)
         with _no_gc():
-            files = walk(full, base, self.root, ordered=False)
-            stamp = listing_stamp(files)
-            known = self.known_folder(base, stamp)
+            files, stamp, known = self.lookup(full, base, st)
             if known is not None:
                 return PathHash(rel, *known)
-            files.sort(key=_first)
+            if stamp is None:  # a file
+                digest = self.file_hash(base, st, t0)
+                self._remember(base, _sig(st) + [digest], st.st_mtime_ns, t0)
+                return PathHash(rel, digest, st.st_size, 1)
             pairs, size, missing = self._cached_digests(files)
         for i in missing:  # changed or new files: hashed now (and cached)
             pairs[i] = (files[i][0], self.file_hash(*files[i], t0))
@@ -143,6 +133,18 @@ class HashCache:
         newest = max((st.st_mtime_ns for _, st in files), default=0)
         self._remember(base + "/", [stamp, digest, size, len(files)], newest, t0)
         return PathHash(rel, digest, size, len(files))
+
+    def lookup(self, full: Path | str, base: str, st: os.stat_result) -> tuple[list, str | None, tuple | None]:
+        """A dep's or out's files (path, stat), its listing stamp (None for a file) and, when its stats are those its
+        hash was taken with, the recorded (hash, size, files); the files are sorted whenever that is None."""
+        if not S_ISDIR(st.st_mode):
+            return [(base, st)], None, self.known_file(base, st)
+        files = walk(full, base, self.root, ordered=False)
+        stamp = listing_stamp(files)
+        known = self.known_folder(base, stamp)
+        if known is None:
+            files.sort(key=_first)
+        return files, stamp, known
 
     def known_folder(self, base: str, stamp: str) -> tuple[str, int, int] | None:
         """(hash, size, files) of a folder whose listing's stats are those recorded with them, else None."""
@@ -154,18 +156,13 @@ class HashCache:
         """(hash, size, 1) of a dep or out file whose stat is the one recorded with its hash, else None."""
         with self._lock:
             entry = self._paths.get(base)
-        sig = [st.st_size, st.st_mtime_ns, st.st_ino]
-        return (entry[3], st.st_size, 1) if _entry_ok(entry) and entry[:3] == sig else None
+        return (entry[3], st.st_size, 1) if _entry_ok(entry) and entry[:3] == _sig(st) else None
 
     def _remember(self, key: str, entry: list, newest_ns: int, stat_at_ns: int) -> None:
         """Keep a dep's or out's hash unless a file in it was written within the racy window before its stats were
         taken (then forget it)."""
         with self._lock:
-            if stat_at_ns - newest_ns > _RACY_NS:
-                self._paths[key] = entry
-            elif self._paths.pop(key, None) is None:
-                return
-            self._paths_dirty = True
+            self._paths_dirty |= _keep(self._paths, key, entry, stat_at_ns - newest_ns > _RACY_NS)
 
     def _cached_digests(self, files: list[tuple[str, os.stat_result]]) -> tuple[list, int, list[int]]:
         """(path, cached digest) per file whose stat is unchanged ((path, None) where it must be hashed), the total
@@ -208,6 +205,19 @@ class HashCache:
             for key in [k for k in self._paths if _overlaps(k.rstrip("/"), prefix)]:
                 del self._paths[key]
                 self._paths_dirty = True
+
+
+def _sig(st: os.stat_result) -> list[int]:
+    """What a file is trusted by: size, mtime and inode."""
+    return [st.st_size, st.st_mtime_ns, st.st_ino]
+
+
+def _keep(table: dict[str, list], key: str, entry: list, trusted: bool) -> bool:
+    """Store a cache entry when it can be trusted, else drop any older one; whether the table changed."""
+    if trusted:
+        table[key] = entry
+        return True
+    return table.pop(key, None) is not None
 
 
 def _entry_ok(entry: object) -> bool:

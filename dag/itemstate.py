@@ -17,7 +17,7 @@ from typing import Any
 
 from . import failures
 from .codever import code_hash
-from .hashing import HashCache, folder_hash, listing_stamp, walk
+from .hashing import HashCache, folder_hash
 from .lockfile import Lockfile
 from .spec import Item, Pipeline, expand
 
@@ -47,12 +47,10 @@ class _Peek(HashCache):
         except OSError:
             return None
         is_dir = stat.S_ISDIR(st.st_mode)
-        files = walk(full, base, self.root, ordered=False) if is_dir else [(base, st)]
-        known = self.known_folder(base, listing_stamp(files)) if is_dir else self.known_file(base, st)
+        files, _, known = self.lookup(full, base, st)
         if known is not None:  # the stats are those its hash was taken with
             return (known[0], known[1], known[2]) == (recorded.get("hash"), int(recorded.get("size", -1)),
                                                       int(recorded.get("nfiles", 1)))
-        files.sort(key=lambda pair: pair[0])
         pairs, size, missing = self._cached_digests(files)
         if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or size != int(recorded.get("size", -1)):
             return False

@@ -22,7 +22,7 @@ def _savgol_weights(window: int, polyorder: int, deriv: int) -> tuple[np.ndarray
     fit = np.linalg.pinv(t[:, None] ** np.arange(polyorder + 1))  # (polyorder + 1, window): samples -> coefficients
     powers = np.arange(polyorder + 1)
     scale = np.array([factorial(j) / factorial(j - deriv) if j >= deriv else 0.0 for j in powers])
-    at = np.arange(window, dtype=np.float64)[:, None] ** np.maximum(powers - deriv, 0) * scale  # d^deriv t^j at t
+    at = t[:, None] ** np.maximum(powers - deriv, 0) * scale  # d^deriv t^j at each t
     rows = at @ fit  # (window, window): row i, the fitted polynomial's derivative at sample i of the window
     return rows[half], rows[:half], rows[window - half:]
 
@@ -57,9 +57,10 @@ def bandpass_zero_phase(x: np.ndarray, low_hz: float, high_hz: float, rate: floa
     w1, w2 = np.tan(np.pi * low_hz / rate), np.tan(np.pi * high_hz / rate)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         q = (w * w - np.float32(w1 * w2)) / (np.float32(w2 - w1) * w)  # the low-pass prototype's frequency
-        q2n = q * q
+        q2 = q * q
+        q2n = q2.copy()
         for _ in range(order - 1):
-            q2n *= q * q
+            q2n *= q2
         gain = 1.0 / (1.0 + q2n)
     gain[0] = 0.0
     spectrum = rfft(np.pad(np.asarray(x, dtype=np.float32), (pad, n - len(x) - pad)))
