@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import wave
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,17 +26,86 @@ class AudioError(InputError):
     """An unreadable audio file; the message names it."""
 
 
-def read(path: Path) -> tuple[np.ndarray, int]:
-    """Samples as float32 in [-1, 1), shape (n, channels), and the rate, from any format libsndfile reads."""
+MAX_CHANNELS = 64  # more is not a take's audio (libsndfile itself allows 1024)
+MAX_RATE = 768_000  # Hz
+BLOCK_SAMPLES = 1 << 20  # samples (frames x channels) decoded at a time
+INITIAL_FRAMES = 1 << 23  # frames allocated before any is decoded (190 s at 44.1 kHz); more as they arrive
+
+
+@dataclass(frozen=True)
+class Header:
+    """What an audio file's header says: sample frames, rate and channels."""
+
+    frames: int
+    rate: int
+    channels: int
+
+    @property
+    def seconds(self) -> float:
+        """Length in seconds."""
+        return self.frames / self.rate
+
+
+def header(path: Path) -> Header:
+    """The audio's header, nothing decoded; AudioError for an unreadable file, no samples, or absurd channels/rate."""
     import soundfile as sf
 
     try:
-        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+        info = sf.info(str(path))
     except (RuntimeError, sf.LibsndfileError) as exc:
         raise AudioError(f"{path}: not a readable audio file ({exc})") from None
-    if len(data) == 0:
+    if info.frames <= 0:
         raise AudioError(f"{path}: no audio samples")
-    return data, int(rate)
+    if not 0 < info.channels <= MAX_CHANNELS:
+        raise AudioError(f"{path}: its header declares {info.channels} channels, more than {MAX_CHANNELS}")
+    if not 0 < info.samplerate <= MAX_RATE:
+        raise AudioError(f"{path}: its header declares a rate of {info.samplerate} Hz (at most {MAX_RATE})")
+    return Header(int(info.frames), int(info.samplerate), int(info.channels))
+
+
+def read(path: Path, max_seconds: float | None = None) -> tuple[np.ndarray, int]:
+    """Samples as float32 in [-1, 1), shape (n, channels), and the rate, from any format libsndfile reads."""
+    return _decode(path, max_seconds, mono=False)
+
+
+def read_mono(path: Path, max_seconds: float | None = None) -> tuple[np.ndarray, int]:
+    """float32 mono samples (channels averaged block by block) and the rate: never all channels at once."""
+    return _decode(path, max_seconds, mono=True)
+
+
+def _decode(path: Path, max_seconds: float | None, mono: bool) -> tuple[np.ndarray, int]:
+    """Decode block by block after checking the header; AudioError beyond `max_seconds` or beyond the header."""
+    import soundfile as sf
+
+    head = header(path)
+    if max_seconds is not None and head.seconds > max_seconds + 1.0 / head.rate:
+        raise AudioError(f"{path}: {head.seconds:.1f} s of audio, longer than the {max_seconds:.1f} s its take allows")
+    out = np.empty((min(head.frames, INITIAL_FRAMES),) + (() if mono else (head.channels,)), np.float32)
+    block = max(1024, BLOCK_SAMPLES // head.channels)
+    done = 0
+    try:
+        with sf.SoundFile(str(path)) as f:
+            while done < head.frames:
+                data = f.read(min(block, head.frames - done), dtype="float32", always_2d=True)
+                if len(data) == 0:
+                    break
+                if done + len(data) > len(out):  # a compressed file's header may claim more than it holds: grow
+                    out = _grown(out, min(head.frames, 2 * len(out) + len(data)), done)
+                out[done:done + len(data)] = data.mean(axis=1) if mono else data
+                done += len(data)
+            if len(f.read(1, dtype="float32")):
+                raise AudioError(f"{path}: holds more samples than its header declares ({head.frames})")
+    except (RuntimeError, sf.LibsndfileError) as exc:
+        raise AudioError(f"{path}: not a readable audio file ({exc})") from None
+    if done == 0:
+        raise AudioError(f"{path}: no audio samples")
+    return out[:done], head.rate
+
+
+def _grown(out: np.ndarray, frames: int, done: int) -> np.ndarray:
+    bigger = np.empty((frames,) + out.shape[1:], out.dtype)
+    bigger[:done] = out[:done]
+    return bigger
 
 
 class GrowingWav:

@@ -6,15 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from capture.wav import AudioError, read
+from capture import wav
+from capture.wav import AudioError
 
 __all__ = ["AudioError", "read_mono", "write_pcm16"]
 
 
-def read_mono(path: Path) -> tuple[np.ndarray, int]:
-    """float32 mono samples (channels averaged) and the sample rate."""
-    data, rate = read(path)
-    return data.mean(axis=1), rate
+def read_mono(path: Path, max_seconds: float | None = None) -> tuple[np.ndarray, int]:
+    """float32 mono samples (channels averaged block by block) and the sample rate; AudioError past `max_seconds`."""
+    return wav.read_mono(path, max_seconds)
 
 
 def write_pcm16(path: Path, audio: np.ndarray, rate: int) -> None:
