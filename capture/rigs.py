@@ -16,7 +16,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from dag.errors import InputError
+from dag import durable
+from dag.errors import InputError, show
 
 DATA = Path(__file__).parent / "data"
 BUILTIN = ("faceshift51", "arkit52")
@@ -103,6 +104,8 @@ def make(name: str, names: list[str], regions: Any = None, mouth: Any = None, sc
     for i, n in enumerate(clean):
         if not n:
             raise RigError(f"{where}: channel {i + 1} has an empty name")
+        if not n.isprintable():  # a newline or U+2028 splits a CSV header's line, U+202E reverses what follows
+            raise RigError(f"{where}: channel {i + 1} {show(n)}: control, format and bidi characters are not allowed in a name")
         if n.lower() in seen:
             raise RigError(f"{where}: channel {i + 1} '{n}' repeats channel {seen[n.lower()] + 1}")
         seen[n.lower()] = i
@@ -228,4 +231,4 @@ def for_take(folder: Path, rig_name: str) -> Rig:
 
 def write_rig(folder: Path, rig: Rig) -> None:
     """rig.json of a take folder (custom rigs only; built-in rigs are known by name)."""
-    (folder / RIG_FILE).write_text(json.dumps(rig.to_dict(), indent=1) + "\n", encoding="utf-8")
+    durable.write_text(folder / RIG_FILE, json.dumps(rig.to_dict(), indent=1) + "\n")

@@ -6,6 +6,7 @@ disk together with the bytes it names, so a lock entry written later never vouch
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 from contextlib import contextmanager
@@ -116,9 +117,10 @@ def append_line(path: Path, line: str) -> None:
 
 
 @contextmanager
-def placing_once(path: Path) -> Iterator[Path]:
+def placing_once(path: Path, theirs_ok: bool = True) -> Iterator[Path]:
     """Yield an empty temporary folder to fill; on success it becomes `path` durably, unless another process placed
-    `path` first (then ours is discarded: content-addressed folders, such as a cache keyed by a hash, are equal)."""
+    `path` first (then ours is discarded: content-addressed folders, such as a cache keyed by a hash, are equal;
+    with `theirs_ok=False` that is a FileExistsError instead: a record folder never replaces one that exists)."""
     path = Path(path)
     tmp = temp_sibling(path)
     _discard(tmp)
@@ -132,9 +134,56 @@ def placing_once(path: Path) -> Iterator[Path]:
         except OSError:
             if not path.is_dir():
                 raise
+            if not theirs_ok:
+                raise FileExistsError(errno.EEXIST, "exists", str(path)) from None
             _discard(tmp)  # placed by another process meanwhile
             return
         sync_dir(path.parent)
     except BaseException:
         _discard(tmp)
         raise
+
+
+def exchange(a: Path, b: Path) -> bool:
+    """Swap two existing paths in one step (Linux renameat2 RENAME_EXCHANGE); False where the system cannot."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    fn = getattr(libc, "renameat2", None)
+    if fn is None:
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+@contextmanager
+def swapping(path: Path) -> Iterator[Path]:
+    """Yield an empty temporary folder beside the folder `path`; on success the two swap in one step (a reader
+    sees the whole old folder or the whole new one), the old one is removed; on any error `path` stays as it was."""
+    path = Path(path)
+    tmp = temp_sibling(path)
+    _discard(tmp)
+    tmp.mkdir()
+    try:
+        yield tmp
+        sync_tree(tmp)
+        if not exchange(tmp, path):  # no atomic swap here: the two renames of `replacing`
+            old = path.with_name(f".{path.name}.{os.getpid()}.a2f-old")
+            _discard(old)
+            os.replace(path, old)
+            try:
+                os.replace(tmp, path)
+            except BaseException:
+                os.replace(old, path)
+                raise
+            tmp = old
+        sync_dir(path.parent)
+    except BaseException:
+        _discard(tmp)
+        raise
+    _discard(tmp)  # the old folder, now under the temporary name

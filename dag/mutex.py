@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import fcntl
+import functools
 import json
 import os
 import socket
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 from .errors import LockedError
 
@@ -58,3 +60,76 @@ def _read(fd: int) -> dict:
         return doc if isinstance(doc, dict) else {}
     except (OSError, ValueError):
         return {}
+
+
+RECORDS_WAIT_S = 60.0  # how long a record command waits for another one to finish (A2F_RECORDS_WAIT_S)
+
+
+class RecordsLock:
+    """Held by a command for its read-modify-write of workspace records (catalog.yaml, params.yaml's qa.accept,
+    take folders) and by `a2f run` while it reads them at its start: a blocking flock on `.a2f/records.lock`
+    that waits at most `wait_s`, then raises LockedError naming the holder. A dead holder's lock is free (flock)."""
+
+    def __init__(self, root: Path, command: str, wait_s: float | None = None) -> None:
+        self.root = Path(root)
+        self.path = self.root / ".a2f" / "records.lock"
+        self.command = command
+        self.wait_s = _wait_s() if wait_s is None else wait_s
+        self.fd: int | None = None
+
+    def __enter__(self) -> "RecordsLock":
+        state = self.path.parent
+        if state.is_symlink():
+            raise LockedError(f"{state}: a link; a2f keeps its state in a real folder of the workspace")
+        state.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        deadline = time.monotonic() + self.wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    holder = _read(fd)
+                    os.close(fd)
+                    raise LockedError(f"workspace {self.root}: records busy for over {self.wait_s:g} s: held by "
+                                      f"pid {holder.get('pid', '?')} ({holder.get('command', '?')}, since "
+                                      f"{holder.get('since', '?')}); {self.command} changed nothing") from None
+                time.sleep(0.02)
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "since": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "command": self.command}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(info).encode(), 0)
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is None:
+            return
+        os.ftruncate(self.fd, 0)
+        fcntl.flock(self.fd, fcntl.LOCK_UN)
+        os.close(self.fd)
+        self.fd = None
+
+
+def _wait_s() -> float:
+    try:
+        return max(0.0, float(os.environ.get("A2F_RECORDS_WAIT_S", RECORDS_WAIT_S)))
+    except ValueError:
+        return RECORDS_WAIT_S
+
+
+def holding_workspace(command: str) -> Callable:
+    """Decorate a CLI entry (`args.C` the workspace) to hold the run mutex throughout: for a command that reads what
+    `a2f run` writes (`a2f push`), so no run and no second such command changes it meanwhile (LockedError, exit 3)."""
+    def wrap(entry: Callable) -> Callable:
+        @functools.wraps(entry)
+        def held(args: Any) -> Any:
+            mutex = WorkspaceMutex(Path(args.C).resolve())
+            mutex.acquire(command)
+            try:
+                return entry(args)
+            finally:
+                mutex.release()
+        return held
+    return wrap

@@ -494,7 +494,7 @@ def _check_frozen(pipeline: Pipeline, order: list[str]) -> None:
 
 def run(root: Path, opts: Options, console: Console) -> int:
     """Run stale items of the selected stages; returns the exit code (raises UserError on failure)."""
-    from .mutex import WorkspaceMutex
+    from .mutex import RecordsLock, WorkspaceMutex
 
     started = time.monotonic()
     if opts.dry_run:
@@ -507,7 +507,8 @@ def run(root: Path, opts: Options, console: Console) -> int:
     if mutex.took_over:
         console.info(f"note: took over the workspace lock of pid {mutex.took_over.get('pid')}, which is no longer running")
     try:  # the lock and hash cache are read only now, under the mutex: never a state another run has since changed
-        job = Run(root, opts, console)
+        with RecordsLock(root, "a2f run"):  # params, spec and take list read whole, never mid-way through a record command
+            job = Run(root, opts, console)
     except BaseException:
         mutex.release()
         raise

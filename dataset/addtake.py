@@ -11,11 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from dag import durable
+from dag.mutex import RecordsLock
 
-from capture.rigs import BUILTIN, Rig, RigError, make, read_names, write_rig
+from capture.rigs import BUILTIN, Rig, RigError, read_names, write_rig
 from capture.session import SPLITS, AudioInfo, Counts, Session, check_label
 
 from . import catalog as K
+from . import takerig as R
 from .audio import AudioError
 from .importer import NAMES_FILE, ImportOptions, ImportReport, read_export, sniff
 from .matrix import MATRIX_SUFFIXES
@@ -55,36 +57,15 @@ def _check_names(spec: TakeSpec) -> None:
 def _choose_rig(spec: TakeSpec, cat: K.Catalog) -> Rig:
     """The take's rig: --channel-names (a new rig, or checked against a known one), --rig, the subset's, or the export's kind."""
     declared = cat.subsets.get(spec.subset)
-    name = spec.rig or (declared.rig if declared else None)
-    if spec.channel_names is not None:
-        names = read_names(spec.channel_names)
-        if name is None:
-            raise RigError(f"--channel-names {spec.channel_names}: name the rig these channels belong to (--rig NAME)")
-        if name in BUILTIN or name in cat.rigs:
-            known = cat.rig(name)
-            _same_channels(known, names, str(spec.channel_names))
-            return known
-        return make(name, names, mouth=list(spec.mouth) or None, where=f"--channel-names {spec.channel_names}")
-    if name is not None:
-        return cat.rig(name)
+    rig = R.resolve(cat, spec.rig or (declared.rig if declared else None), spec.channel_names, spec.mouth)
+    if rig is not None:
+        return rig
     if spec.solver.suffix.lower() in MATRIX_SUFFIXES:
         raise RigError(f"{spec.solver}: a matrix export needs its rig (--rig NAME, --channel-names FILE)")
     fmt, _ = sniff(spec.solver, ImportOptions(), matrix_ok=True)
     if fmt == "matrix":
         raise RigError(f"{spec.solver}: no time column: a matrix export needs --rig or --channel-names, and --fps")
     return cat.rig("arkit52" if fmt == "livelink" else "faceshift51")
-
-
-def _same_channels(rig: Rig, names: list[str], where: str) -> None:
-    """RigError naming the first channel missing from, or extra to, the rig."""
-    table = rig.lookup()
-    extra = next((n for n in names if n.lower() not in table), None)
-    if extra is not None:
-        raise RigError(f"{where}: extra channel '{extra}': not a channel of rig {rig.name}")
-    mapped = {table[n.lower()] for n in names}
-    missing = next((c for i, c in enumerate(rig.channels) if i not in mapped), None)
-    if missing is not None:
-        raise RigError(f"{where}: missing channel '{missing}' of rig {rig.name}")
 
 
 def _region(spec: TakeSpec, rig: Rig, report: ImportReport, declared: K.SubsetDecl | None) -> str:
@@ -103,14 +84,6 @@ def _region(spec: TakeSpec, rig: Rig, report: ImportReport, declared: K.SubsetDe
     return "full"
 
 
-def _check_channels(spec: TakeSpec, rig: Rig, region: str, report: ImportReport) -> None:
-    """RigError naming the first channel of the subset's rig and region that the export lacks."""
-    present = set(report.channels_present)
-    missing = next((c for c, rec in zip(rig.channels, rig.recorded(region)) if rec and c not in present), None)
-    if missing is not None:
-        raise RigError(f"{spec.solver}: missing channel '{missing}' (subset {spec.subset}: rig {rig.name}, face region {region})")
-
-
 def _read_audio(audio: Path):
     import soundfile as sf
 
@@ -123,56 +96,90 @@ def _read_audio(audio: Path):
     return info
 
 
-def add_take(workspace: Path, spec: TakeSpec) -> Path:
-    """Check the export, its rig and the audio, then write `raw/<subset>/<take>/`; nothing is written for a rejected take."""
-    _check_names(spec)
-    cat = K.load(workspace)
+@dataclass
+class _Checked:
+    """An export and its audio checked against the catalog as it was read."""
+
+    rig: Rig
+    decl: K.SubsetDecl
+    registers: bool
+    table: object
+    report: ImportReport
+    info: object
+
+
+def _check(spec: TakeSpec, cat: K.Catalog, before: _Checked | None = None) -> _Checked:
+    """Check the export, its rig and the audio against `cat`; the parse of `before` is reused when its rig holds."""
     rig = _choose_rig(spec, cat)
-    declared = cat.subsets.get(spec.subset)
-    if declared is not None and declared.rig != rig.name:
-        raise RigError(f"subset {spec.subset} is on rig {declared.rig}, not {rig.name}")
-    if declared is not None and spec.actor and spec.actor != declared.actor:
-        raise RigError(f"--actor {spec.actor}: subset {spec.subset} is actor {declared.actor}'s")
-    table, report = read_export(spec.solver, rig=rig, fps=spec.fps, names_path=spec.channel_names)
+    declared = R.check_subset(cat, spec.subset, rig, spec.actor)
+    if before is not None and before.rig == rig:
+        table, report, info = before.table, before.report, before.info
+    else:
+        table, report = read_export(spec.solver, rig=rig, fps=spec.fps, names_path=spec.channel_names, audio=spec.audio)
+        info = _read_audio(spec.audio)
     region = _region(spec, rig, report, declared)
-    _check_channels(spec, rig, region, report)
-    info = _read_audio(spec.audio)
+    R.check_channels(spec.solver, spec.subset, rig, region, report.channels_present)
+    decl = K.SubsetDecl(declared.actor if declared else (spec.actor or spec.subset), rig.name, region)
+    return _Checked(rig, decl, R.needs_register(cat, spec.subset, rig), table, report, info)
+
+
+def add_take(workspace: Path, spec: TakeSpec) -> Path:
+    """Check the export, its rig and the audio, then write `raw/<subset>/<take>/` and the catalog together under the
+    workspace's records lock; nothing is written for a rejected take, and no take replaces another."""
+    _check_names(spec)
     take = spec.take or re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.solver.stem).strip("_.") or "take"
     if not _SAFE.match(take):
         raise ValueError(f"--take {take!r}: use letters, digits, '_', '-' and '.'")
     final = workspace / "raw" / spec.subset / take
     if final.exists():
         raise ValueError(f"{final}: a take of that name exists (choose another --take)")
-    actor = declared.actor if declared else (spec.actor or spec.subset)
-    decl = K.SubsetDecl(actor, rig.name, region)
-    _write_take(final, spec, rig, decl, table, report, info)
-    if declared is None or (rig.name not in BUILTIN and rig.name not in cat.rigs):
-        K.register(cat, spec.subset, decl, rig)
+    checked = _check(spec, K.load(workspace))  # the long part, outside the lock
+    with RecordsLock(workspace, f"a2f add-take {spec.subset}/{take}"):
+        cat = K.load(workspace)  # as it is now: another command may have registered the subset meanwhile
+        checked = _check(spec, cat, checked)
+        _place(final, spec, cat, checked)
     return final
 
 
-def _write_take(final: Path, spec: TakeSpec, rig: Rig, decl: K.SubsetDecl, table, report: ImportReport, info) -> None:
+def _place(final: Path, spec: TakeSpec, cat: K.Catalog, checked: _Checked) -> None:
+    """The take folder built aside, the catalog written, then the folder placed in one rename (never over another
+    take); a failure at any step leaves the catalog and raw/ as they were."""
+    undo = None
+    try:
+        with durable.placing_once(final, theirs_ok=False) as tmp:
+            _write_take(tmp, final.name, spec, checked)
+            if checked.registers:  # first: a crash before the rename leaves a declaration, never an unknown take
+                undo = K.register(cat, spec.subset, checked.decl, checked.rig)
+    except BaseException as exc:
+        if undo is not None:
+            undo()
+        if isinstance(exc, FileExistsError):
+            raise ValueError(f"{final}: a take of that name exists (choose another --take)") from None
+        raise
+
+
+def _write_take(tmp: Path, take_id: str, spec: TakeSpec, checked: _Checked) -> None:
+    rig, decl, table, report, info = checked.rig, checked.decl, checked.table, checked.report, checked.info
     times = table.column("time").to_numpy()
-    with durable.replacing(final, folder=True) as tmp:
-        suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
-        shutil.copyfile(spec.solver, tmp / f"solver{suffix}")
-        if spec.channel_names is not None or suffix in MATRIX_SUFFIXES:
-            np.save(tmp / NAMES_FILE, np.array(read_names(spec.channel_names) if spec.channel_names else rig.channels))
-        if rig.name not in BUILTIN:
-            write_rig(tmp, rig)
-        audio_name = "audio" + (spec.audio.suffix.lower() or ".wav")
-        shutil.copyfile(spec.audio, tmp / audio_name)
-        fps = float(spec.fps or report.fps_estimate or 30.0)
-        session = Session(
-            take_id=final.name, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
-            rig=rig.name, split=spec.split, fps=fps, solver=f"solver{suffix}",
-            camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name},
-            audio=AudioInfo(audio_name, int(info.samplerate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
-                            locked=report.format == "matrix"),
-            capture_start=float(times[0]), capture_end=float(times[-1]),
-            counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",
-        )
-        session.write(tmp)
+    suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
+    shutil.copyfile(spec.solver, tmp / f"solver{suffix}")
+    if spec.channel_names is not None or suffix in MATRIX_SUFFIXES:
+        np.save(tmp / NAMES_FILE, np.array(read_names(spec.channel_names) if spec.channel_names else rig.channels))
+    if rig.name not in BUILTIN:
+        write_rig(tmp, rig)
+    audio_name = "audio" + (spec.audio.suffix.lower() or ".wav")
+    shutil.copyfile(spec.audio, tmp / audio_name)
+    fps = float(spec.fps or report.fps_estimate or 30.0)
+    session = Session(
+        take_id=take_id, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
+        rig=rig.name, split=spec.split, fps=fps, solver=f"solver{suffix}",
+        camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name},
+        audio=AudioInfo(audio_name, int(info.samplerate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
+                        locked=report.format == "matrix"),
+        capture_start=float(times[0]), capture_end=float(times[-1]),
+        counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",
+    )
+    session.write(tmp)
 
 
 def cmd_add_take(args: argparse.Namespace) -> int:
@@ -193,5 +200,7 @@ def cmd_add_take(args: argparse.Namespace) -> int:
         folder = add_take(root, spec)
     except (ImportError_, AudioError, RigError, ValueError) as exc:
         raise UserError(str(exc), code=2) from None
+    except OSError as exc:
+        raise UserError(f"{exc.filename2 or exc.filename or root}: {exc.strerror or exc}; nothing was added", code=2) from None
     print(f"added {folder.relative_to(root)}; `a2f -C {args.C} run` processes it")
     return 0

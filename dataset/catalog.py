@@ -16,11 +16,12 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 
-from dag import durable
+from dag import durable, yamlio
+from dag.errors import InputError
 
 from capture.rigs import BUILTIN, Rig, RigError, builtin, make, read_names
 
@@ -94,9 +95,9 @@ def _read_mapping(path: Path) -> dict:
     if not path.is_file():
         return {}
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise RigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        doc = yamlio.load_file(path, str(path)) or {}
+    except InputError as exc:
+        raise RigError(str(exc)) from None
     if not isinstance(doc, dict):
         raise RigError(f"{path}: expected a mapping at the top level")
     return doc
@@ -116,13 +117,25 @@ def load(root: Path, params: dict | None = None) -> Catalog:
     return cat
 
 
-def register(cat: Catalog, subset: str, decl: SubsetDecl, rig: Rig) -> None:
-    """Add a subset (and its rig, when not built in or declared) to the workspace's catalog.yaml, atomically."""
+def register(cat: Catalog, subset: str, decl: SubsetDecl, rig: Rig) -> Callable[[], None]:
+    """Add a subset (and its rig, when not built in or declared) to the workspace's catalog.yaml, atomically; returns
+    the undo that puts the catalog.yaml before it back. Call both under the workspace's records lock."""
+    path = cat.root / REGISTRY
+    before = path.read_bytes() if path.is_file() else None
     doc = json.loads(json.dumps(cat.registered or {}))
     if rig.name not in BUILTIN and rig.name not in cat.rigs:
         body = {"channels": list(rig.channels), "regions": list(rig.regions), "mouth": list(rig.mouth), "scale": rig.scale}
         doc.setdefault("rigs", {})[rig.name] = body
     if subset not in cat.subsets:
         doc.setdefault("subsets", {})[subset] = {"actor": decl.actor, "rig": decl.rig, "face_region": decl.face_region}
-    durable.write_text(cat.root / REGISTRY,
-                       "# subsets and rigs registered by `a2f add-take`\n" + yaml.safe_dump(doc, sort_keys=True))
+    if doc == cat.registered:
+        return lambda: None
+    durable.write_text(path, "# subsets and rigs registered by `a2f add-take`\n" + yaml.safe_dump(doc, sort_keys=True))
+
+    def undo() -> None:
+        if before is None:
+            path.unlink(missing_ok=True)
+        else:
+            durable.write_bytes(path, before)
+
+    return undo

@@ -7,11 +7,11 @@ import datetime as dt
 import getpass
 import json
 import re
+import unicodedata
 from pathlib import Path
 
-import yaml
-
-from dag import durable
+from dag import durable, yamlio
+from dag.errors import printable
 
 from . import qa
 
@@ -36,8 +36,23 @@ def _block_end(lines: list[str], start: int) -> int:
     return end
 
 
+def _yaml_safe(json_text: str) -> str:
+    """JSON text as YAML reads it back to the same value: every character outside YAML's printable set, and the
+    line breaks YAML folds (U+0085, U+2028, U+2029), written as an escape."""
+    out = []
+    for c in json_text:
+        code = ord(c)
+        if c in "\x85\u2028\u2029" or not (c in "\t\n\r" or 0x20 <= code <= 0x7E or 0xA0 <= code <= 0xD7FF
+                                             or 0xE000 <= code <= 0xFFFD or 0x10000 <= code <= 0x10FFFF):
+            out.append(f"\\u{code:04x}" if code <= 0xFFFF else f"\\U{code:08x}")
+        else:
+            out.append(c)
+    return "".join(out)
+
+
 def _entries(accept: dict, indent: str) -> list[str]:
-    return [f"{indent}{json.dumps(take)}: {json.dumps(body, ensure_ascii=False)}\n" for take, body in sorted(accept.items())]
+    return [f"{indent}{_yaml_safe(json.dumps(take, ensure_ascii=False))}: {_yaml_safe(json.dumps(body, ensure_ascii=False))}\n"
+            for take, body in sorted(accept.items())]
 
 
 def with_accept(text: str, accept: dict) -> str:
@@ -81,23 +96,33 @@ def with_accept(text: str, accept: dict) -> str:
 
 
 def write_accept(root: Path, accept: dict) -> None:
-    """Record `accept` in the workspace's params.yaml, checked by reading it back."""
+    """Record `accept` in the workspace's params.yaml, checked by reading it back (hold the records lock)."""
     path = root / PARAMS
     text = path.read_text(encoding="utf-8") if path.is_file() else ""
     new = with_accept(text, accept)
-    want = yaml.safe_load(text) or {}
+    want = yamlio.load(text, PARAMS) or {}
+    if not isinstance(want, dict):
+        raise qa.QAError(f"{PARAMS}: expected a mapping at the top level")
     want.setdefault("qa", {})
     if not isinstance(want["qa"], dict):
         raise qa.QAError(f"{path}: qa: expected a mapping of gates")
     want["qa"]["accept"] = accept
-    if yaml.safe_load(new) != want:
+    if yamlio.load(new, PARAMS) != want:
         raise qa.QAError(f"{path}: could not place qa.accept safely; add it by hand: {json.dumps(accept)}")
     durable.write_text(path, new)
 
 
 def _current(root: Path) -> dict:
     path = root / PARAMS
-    doc = yaml.safe_load(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    if not path.is_file():
+        return {}
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise qa.QAError(f"{PARAMS}: not UTF-8 text (byte {exc.start})") from None
+    doc = yamlio.load(text, PARAMS)
+    if doc is not None and not isinstance(doc, dict):
+        raise qa.QAError(f"{PARAMS}: expected a mapping at the top level")
     gates = qa.Gates.from_params((doc or {}).get("qa"))
     return dict(gates.accept)
 
@@ -111,31 +136,74 @@ def _failed_now(root: Path, take: str) -> list[str]:
     return [f["gate"] for f in verdicts[take]["failed"]]
 
 
+_REFUSED = ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")  # control, format (bidi, zero-width), surrogate, unassigned, breaks
+MAX_REASON = 500
+
+
+def check_reason(reason: str | None) -> str:
+    """The reason as recorded: one line of printable text; QAError naming the first character refused."""
+    text = (reason or "").strip()
+    if not text:
+        raise qa.QAError("qa accept: --reason is required (it is recorded with the acceptance)")
+    bad = next((c for c in text if unicodedata.category(c) in _REFUSED), None)
+    if bad is not None:
+        name = unicodedata.name(bad, "a control or undecodable character") if not "\ud800" <= bad <= "\udfff" \
+            else "a byte that is not UTF-8"
+        raise qa.QAError(f"--reason: character U+{ord(bad):04X} ({name}) refused: one line of printable text")
+    if len(text) > MAX_REASON:
+        raise qa.QAError(f"--reason: {len(text)} characters, more than {MAX_REASON}")
+    return text
+
+
+def known_takes(root: Path) -> set[str]:
+    """SUBSET/TAKE of every take folder under raw/ or aligned/."""
+    found = set()
+    for top in ("raw", "aligned"):
+        base = root / top
+        for subset in (base.iterdir() if base.is_dir() else ()):
+            if subset.name.startswith(".") or not subset.is_dir():
+                continue
+            found.update(f"{subset.name}/{t.name}" for t in subset.iterdir() if not t.name.startswith(".") and t.is_dir())
+    return found
+
+
 def cmd_qa(args: argparse.Namespace) -> int:
     """`a2f qa accept TAKE... --reason R [--gate G]` and `a2f qa revoke TAKE...`."""
+    from dag.mutex import RecordsLock
+
     root = Path(args.C).resolve()
-    if args.action == "accept" and not (args.reason or "").strip():
-        raise qa.QAError("qa accept: --reason is required (it is recorded with the acceptance)")
-    accept = _current(root)
+    reason = check_reason(args.reason) if args.action == "accept" else None
+    with RecordsLock(root, f"a2f qa {args.action}"):
+        accept = _current(root)
+        said = _apply(root, args, accept, reason)
+        write_accept(root, accept)
+    for line in said:  # only once recorded
+        print(line)
+    return 0
+
+
+def _apply(root: Path, args: argparse.Namespace, accept: dict, reason: str | None) -> list[str]:
+    """Change `accept` as the command says; the lines to print once it is recorded."""
     names = qa.Gates().names()
-    for take in args.takes:
-        take = take.strip("/")
-        if take.count("/") != 1 or not ((root / "raw" / take).is_dir() or (root / "aligned" / take).is_dir()):
-            raise qa.QAError(f"{take}: no such take (expected SUBSET/TAKE with a folder under raw/)")
+    known = known_takes(root) if args.action == "accept" else set()
+    said = []
+    for given in args.takes:
+        take = given.strip("/")
         if args.action == "revoke":
             if accept.pop(take, None) is None:
                 raise qa.QAError(f"{take}: not accepted, nothing to revoke")
-            print(f"{take}: acceptance revoked; its gates apply again at the next run")
+            said.append(f"{printable(take)}: acceptance revoked; its gates apply again at the next run")
             continue
+        if take not in known:
+            raise qa.QAError(f"{take}: no such take (expected SUBSET/TAKE with a folder under raw/)")
         gates = args.gate or _failed_now(root, take)
         bad = [g for g in gates if g not in names and g != "all"]
         if bad:
             raise qa.QAError(f"--gate {bad[0]}: unknown gate (gates: {', '.join(names)}, all)")
         if not gates:
             raise qa.QAError(f"{take}: fails no gate; nothing to accept")
-        accept[take] = {"gates": sorted(set(gates)), "reason": args.reason, "by": getpass.getuser(),
+        accept[take] = {"gates": sorted(set(gates)), "reason": reason, "by": printable(getpass.getuser()),
                         "on": dt.date.today().isoformat()}
-        print(f"{take}: accepted despite {', '.join(sorted(set(gates)))} ({args.reason}); "
-              f"recorded in {PARAMS} qa.accept, applied at the next `a2f run`")
-    write_accept(root, accept)
-    return 0
+        said.append(f"{printable(take)}: accepted despite {', '.join(sorted(set(gates)))} ({reason}); "
+                    f"recorded in {PARAMS} qa.accept, applied at the next `a2f run`")
+    return said

@@ -80,3 +80,82 @@ def test_a_second_export_needs_replace(live, fixture_take):
     assert again.returncode == 2 and "already has a solver export" in again.stderr
     doc = json.loads((take / "session.json").read_text())
     assert doc["solver_time_shift_s"] == 0.0 and doc["schema_version"] == 3
+
+
+def _matrix(tmp_path, names, values, npz=False):
+    import numpy as np
+
+    if npz:
+        np.savez(tmp_path / "export.npz", names=np.array(names), values=values)
+        return tmp_path / "export.npz", None
+    np.save(tmp_path / "export.npy", values)
+    np.save(tmp_path / "names.npy", np.array(names))
+    return tmp_path / "export.npy", tmp_path / "names.npy"
+
+
+def test_replace_reads_the_new_export_with_its_own_names(live, tmp_path):
+    import numpy as np
+
+    from capture.rigs import builtin
+
+    ws, take = live
+    rig = builtin("faceshift51")
+    rng = np.random.default_rng(0)
+    shuffled = list(reversed(rig.channels))  # the first export's columns in another order, named by its names file
+    first, names = _matrix(tmp_path, shuffled, rng.uniform(0, 100, (90, rig.width)))
+    a2f(ws, "attach-solver", str(take), str(first), "--channel-names", str(names), check=True)
+    values = rng.uniform(0, 100, (90, rig.width))
+    (tmp_path / "second").mkdir()
+    second, _ = _matrix(tmp_path / "second", list(rig.channels), values, npz=True)  # its names inside
+    a2f(ws, "attach-solver", str(take), str(second), "--replace", check=True)
+    a2f(ws, "run", "import", check=True)
+    got = np.array(pq.read_table(ws / "imported" / "M2" / "live1" / "blendshapes.parquet").column("values").to_pylist())
+    jaw = rig.index("JawOpen")
+    assert got[:, jaw] == pytest.approx(values[:, jaw], abs=1e-3)  # not another channel's values
+
+
+@pytest.mark.parametrize("extra, message", [
+    (("--rig", "arkit52"), "subset M2 is on rig faceshift51, not arkit52"),
+    (("--channel-names", "UNKNOWN"), "extra channel 'tongue_out': not a channel of rig faceshift51"),
+])
+def test_export_that_disagrees_with_the_subsets_rig_is_refused(live, tmp_path, fixture_take, extra, message):
+    import numpy as np
+
+    from capture.rigs import builtin
+
+    ws, take = live
+    names = list(builtin("faceshift51").channels) + ["tongue_out"]
+    export, names_file = _matrix(tmp_path, names, np.zeros((90, len(names))))
+    if extra[0] == "--channel-names":
+        extra = ("--channel-names", str(names_file))
+    else:
+        export = fixture_take / "solver.csv"
+    before = {p.name: p.read_bytes() for p in take.iterdir()}
+    proc = a2f(ws, "attach-solver", str(take), str(export), *extra)
+    assert proc.returncode == 2 and message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert {p.name: p.read_bytes() for p in take.iterdir()} == before
+
+
+def test_attach_killed_before_its_swap_leaves_the_take_as_it_was(tmp_path):
+    """A rig of its own: rig.json, names file and session.json change together or not at all."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+    from tests.rig_takes import NAMES, write_take as write_rig_take
+
+    ws = tmp_path / "ws"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    values, names, audio = write_rig_take(tmp_path / "a", 0, seconds=3)
+    a2f(ws, "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio),
+        "--subset", "T1", "--take", "a", "--fps", "30", "--rig", "toy6", check=True)
+    take = ws / "raw" / "T1" / "a"
+    before = {p.name: p.read_bytes() for p in take.iterdir()}
+    other, other_names, _ = write_rig_take(tmp_path / "b", 1, seconds=3, names=list(reversed(NAMES)))
+    env = dict(os.environ, PYTHONPATH=str(REPO), A2F_KILL_AT="attach:1")
+    proc = subprocess.run([sys.executable, "-m", "dag.cli", "-C", str(ws), "attach-solver", str(take), str(other),
+                           "--channel-names", str(other_names), "--replace"], env=env, start_new_session=True,
+                          capture_output=True, timeout=120)
+    assert proc.returncode == -9, proc.stderr
+    assert {p.name: p.read_bytes() for p in take.iterdir()} == before

@@ -109,5 +109,13 @@ def test_loader_refuses_subsets_of_two_rigs(tmp_path):
 def test_unreadable_params_yaml_is_one_line_and_writes_nothing(ws, tmp_path):
     (ws / "params.yaml").write_text((ws / "params.yaml").read_text() + "catalog: [unclosed\n")
     proc = _add(ws, write_take(tmp_path / "a", 0), "a", "--rig", "toy6")
-    assert proc.returncode == 2 and "params.yaml: not valid YAML" in proc.stderr
+    assert proc.returncode == 2 and "params.yaml: line" in proc.stderr and "invalid YAML" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not (ws / "raw" / "T1").exists()
+
+
+def test_take_is_not_placed_when_the_catalog_cannot_be_written(ws, tmp_path):
+    (ws / "catalog.yaml").mkdir()  # as a catalog.yaml that cannot be replaced
+    proc = _add(ws, write_take(tmp_path / "a", 0), "a", "--rig", "toy6")
+    assert proc.returncode == 2 and "catalog.yaml" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (ws / "raw" / "T1" / "a").exists()
+

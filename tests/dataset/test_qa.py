@@ -6,6 +6,8 @@ import csv
 import io
 import json
 
+import pytest
+
 from dataset.shard import MANIFEST
 from tests.conftest import a2f
 from tests.daily import LOST, SHIFTED, copy
@@ -110,3 +112,44 @@ def test_qa_commands_refuse_bad_input_in_one_line(daily, tmp_path):
     (ws / "params.yaml").write_text(text.replace("max_masked_fraction: 0.2", "max_masked_fraction: lots"))
     proc = a2f(ws, "run", "qa")
     assert proc.returncode != 0 and "qa.max_masked_fraction: expected a number or null" in proc.stderr
+
+
+def _small(tmp_path):
+    """A workspace without a simulator holding one small take, T1/a."""
+    from tests.rig_takes import write_take
+
+    ws = tmp_path / "small"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    values, names, audio = write_take(tmp_path / "src", 0, seconds=2)
+    a2f(ws, "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio), "--subset", "T1",
+        "--take", "a", "--fps", "30", "--rig", "toy6", check=True)
+    return ws
+
+
+@pytest.mark.parametrize("reason", ["seen\u2028by ear", "seen\x7f", "seen \u202eraeb", "seen \udcff"])
+def test_reason_that_is_not_one_printable_line_is_refused(tmp_path, reason):
+    ws = _small(tmp_path)
+    before = (ws / "params.yaml").read_bytes()
+    proc = a2f(ws, "qa", "accept", "T1/a", "--gate", "max_offset_s", "--reason", reason)
+    assert proc.returncode == 2 and "--reason: character U+" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert (ws / "params.yaml").read_bytes() == before
+    a2f(ws, "qa", "accept", "T1/a", "--gate", "max_offset_s", "--reason", "checked", check=True)  # later accepts work
+    a2f(ws, "qa", "revoke", "T1/a", check=True)
+
+
+def test_take_id_must_name_a_take_folder(tmp_path):
+    ws = _small(tmp_path)
+    for take in ("../..", "T1/..", "./T1"):
+        proc = a2f(ws, "qa", "accept", take, "--gate", "max_offset_s", "--reason", "x")
+        assert proc.returncode == 2 and "no such take" in proc.stderr, (take, proc.stderr)
+    assert "accept: {}" in (ws / "params.yaml").read_text()
+
+
+def test_accept_record_round_trips_any_text():
+    from dag import yamlio
+    from dataset.qa_accept import with_accept
+
+    hostile = "a\u2028b\u2029c\x85d\x7fe\x00f\ufeffg\U000e0001h \"q\" \\ #x: {y}"
+    accept = {f"T1/{hostile}": {"gates": ["all"], "reason": hostile, "by": hostile, "on": "2026-01-01"}}
+    text = with_accept("qa:\n  accept: {}\n", accept)
+    assert yamlio.load(text, "params.yaml")["qa"]["accept"] == accept
