@@ -3,7 +3,8 @@ time this process passes POINT (bench/faults.py; unset, every point is a no-op c
 
 Points: `hash` (hashing a dep or out), `commit` (outs renamed into place, lock entry not yet written),
 `locked` (just after an item's lock entry was journaled), `start:STAGE` (a worker starting an item), `progress:STAGE` (an item
-reporting progress, i.e. in the middle of its work).
+reporting progress, i.e. in the middle of its work), `push` (`a2f push` has uploaded a part), `push-mid` (an object's
+bytes are written, its upload not yet completed; the manifest's too: bench/remote_faults.py).
 """
 
 from __future__ import annotations

@@ -7,7 +7,6 @@ item is a zero-copy view (torch.unfold).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,9 +15,11 @@ import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 from capture.records import read_json
-from dag.errors import InputError
+from dag import credentials
+from dag.errors import InputError, show
 
 from .features import pad_for_windows
+from .remote import LAYOUT, LAYOUT_FIELD, object_key
 from .schema import SHARD_VERSION, matrix
 from .shard import MANIFEST, sha256_file
 
@@ -52,15 +53,21 @@ def is_remote(root) -> bool:
     return str(root).startswith("s3://")
 
 
+MANIFEST_LIMIT = 64 << 20  # bytes: a manifest beyond this is not read
+
+
 class _Store:
     """A shard dataset's files, in a local folder or behind an s3:// URI (endpoint and scheme may ride in the URI's
-    query, credentials come from the environment), read through one pyarrow filesystem."""
+    query; credentials come from the environment and are refused in the URI), read through one pyarrow filesystem."""
 
     def __init__(self, root) -> None:
         from pyarrow import fs
 
         self.root = root
-        if is_remote(root):
+        self.remote = is_remote(root)
+        if self.remote:
+            if credentials.in_uri(str(root)):
+                raise ValueError(credentials.refusal(str(root)))
             try:
                 self.fs, self.base = fs.FileSystem.from_uri(str(root))
             except (OSError, ValueError) as exc:
@@ -68,20 +75,21 @@ class _Store:
         else:
             self.fs, self.base = fs.LocalFileSystem(), str(Path(root))
         self.base = self.base.rstrip("/")
+        self.fix = "push again" if self.remote else "rerun shard"
 
     def where(self, rel: str) -> str:
         """How messages name a file of the dataset."""
         return f"{str(self.root).split('?')[0].rstrip('/')}/{rel}"
 
-    def read_bytes(self, rel: str) -> bytes:
-        """A file's bytes; FileNotFoundError when absent, ValueError for an unreachable store."""
+    def read_bytes(self, rel: str, limit: int) -> bytes:
+        """At most `limit` + 1 bytes of a file; FileNotFoundError when absent, ValueError for an unreachable store."""
         from pyarrow import fs
 
         try:
             if self.fs.get_file_info(f"{self.base}/{rel}").type != fs.FileType.File:
                 raise FileNotFoundError(rel)
             with self.fs.open_input_stream(f"{self.base}/{rel}") as fh:
-                return fh.read()
+                return fh.read(limit + 1)
         except FileNotFoundError:
             raise
         except OSError as exc:
@@ -100,8 +108,8 @@ class _Store:
 
 
 def read_manifest(root) -> dict:
-    """A shard dataset's manifest (a folder or an s3:// URI); ValueError naming the file when it is missing or of
-    another version."""
+    """A shard dataset's manifest (a folder or an s3:// URI); ValueError naming the file when it is missing, of
+    another version, or lists a part badly."""
     import json
 
     store = _Store(root)
@@ -110,14 +118,35 @@ def read_manifest(root) -> dict:
         manifest = read_json(Path(root) / MANIFEST, missing="missing (not a shard dataset; run `a2f run shard`)")
     else:
         try:
-            manifest = json.loads(store.read_bytes(MANIFEST))
+            data = store.read_bytes(MANIFEST, MANIFEST_LIMIT)
+            if len(data) > MANIFEST_LIMIT:
+                raise ValueError(f"{path}: over {MANIFEST_LIMIT >> 20} MB, not read")
+            manifest = json.loads(data)
         except FileNotFoundError:
             raise ValueError(f"{path}: missing (not a shard dataset; push one with `a2f push`)") from None
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("schema_version") != SHARD_VERSION:
         raise ValueError(f"{path}: shard schema {manifest.get('schema_version') if isinstance(manifest, dict) else None!r}, expected {SHARD_VERSION}; rerun shard")
+    if manifest.get(LAYOUT_FIELD, LAYOUT) != LAYOUT:
+        raise ValueError(f"{path}: {LAYOUT_FIELD} {show(manifest.get(LAYOUT_FIELD))}, this a2f reads {LAYOUT}; update a2f")
+    _check_listed(manifest.get("files"), path)
     return manifest
+
+
+def _check_listed(files: object, where: str) -> None:
+    """ValueError naming the manifest's first part entry that is not {rel: {sha256, bytes}} with rel inside the dataset."""
+    if not isinstance(files, dict):
+        raise ValueError(f"{where}: files: not a mapping of part files")
+    for rel, info in files.items():
+        if not isinstance(rel, str) or rel.startswith("/") or any(p in ("", ".", "..") for p in rel.split("/")):
+            raise ValueError(f"{where}: files: {show(rel)} is not a path inside the dataset")
+        if not isinstance(info, dict) or not isinstance(info.get("bytes"), int) or info["bytes"] < 0:
+            raise ValueError(f"{where}: files.{show(rel)}: bytes missing or not a count")
+        try:
+            object_key(info.get("sha256"))
+        except ValueError as exc:
+            raise ValueError(f"{where}: files.{show(rel)}: {exc}") from None
 
 
 def shards_key(manifest: dict) -> str:
@@ -130,21 +159,42 @@ def shards_key(manifest: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
-def verify_files(root, manifest: dict, subsets: list[str] | None, split: str | None) -> None:
-    """ValueError naming the first part file of the selection that is missing, unlisted, truncated or edited."""
+def part_keys(store: _Store, manifest: dict, subsets: list[str] | None, split: str | None) -> dict[str, str]:
+    """Each chosen part file's key in the store (its path, or `objects/<sha256>.parquet` on a remote pushed by content),
+    after checking the listing: ValueError naming the first part that is missing, unlisted or of another size."""
     listed = manifest.get("files") or {}
-    if is_remote(root):
-        return _verify_remote(_Store(root), listed, subsets, split)
-
-    on_disk = {f.relative_to(root).as_posix(): f for f in root.rglob("*.parquet")}
-    for rel in sorted(r for r in set(on_disk) | set(listed) if _chosen(r, subsets, split)):
-        path = root / rel
+    by_content = store.remote and LAYOUT_FIELD in manifest
+    keys = {rel: object_key(info["sha256"]) if by_content else rel for rel, info in listed.items()}
+    there = store.parquet_files()
+    chosen = {r for r in listed if _chosen(r, subsets, split)}
+    if not by_content:  # a folder (or an older remote) holds exactly its listed parts
+        chosen |= {r for r in there if _chosen(r, subsets, split)}
+    for rel in sorted(chosen):
         if rel not in listed:
-            raise ValueError(f"{path}: not listed in {root / MANIFEST} (rerun shard)")
-        if rel not in on_disk:
-            raise ValueError(f"{path}: listed in {root / MANIFEST} but missing (rerun shard)")
-        if path.stat().st_size != listed[rel]["bytes"] or sha256_file(path) != listed[rel]["sha256"]:
-            raise ValueError(f"{path}: sha256 differs from {root / MANIFEST}: truncated or edited since it was written (rerun shard)")
+            raise ValueError(f"{store.where(rel)}: not listed in {store.where(MANIFEST)} ({store.fix})")
+        if keys[rel] not in there:
+            raise ValueError(f"{store.where(keys[rel])}: listed in {store.where(MANIFEST)} but missing ({store.fix})")
+        if there[keys[rel]] != listed[rel]["bytes"]:
+            raise ValueError(_differs(store, keys[rel]))
+    return {rel: keys[rel] for rel in sorted(chosen)}
+
+
+def _differs(store: _Store, key: str) -> str:
+    since = "" if store.remote else " since it was written"
+    return f"{store.where(key)}: sha256 differs from {store.where(MANIFEST)}: truncated or edited{since} ({store.fix})"
+
+
+def checked_bytes(store: _Store, key: str, info: dict) -> bytes:
+    """A part file's bytes, read once and equal in size and sha256 to its manifest entry (the bytes then parsed)."""
+    import hashlib
+
+    try:
+        data = store.read_bytes(key, info["bytes"])
+    except FileNotFoundError:
+        raise ValueError(f"{store.where(key)}: listed in {store.where(MANIFEST)} but missing ({store.fix})") from None
+    if len(data) != info["bytes"] or hashlib.sha256(data).hexdigest() != info["sha256"]:
+        raise ValueError(_differs(store, key))
+    return data
 
 
 def _partition(rel: str) -> dict[str, str]:
@@ -155,20 +205,6 @@ def _partition(rel: str) -> dict[str, str]:
 def _chosen(rel: str, subsets: list[str] | None, split: str | None) -> bool:
     keys = _partition(rel)
     return (not subsets or keys.get("subset") in subsets) and (not split or keys.get("split") == split)
-
-
-def _verify_remote(store: _Store, listed: dict, subsets: list[str] | None, split: str | None) -> None:
-    import hashlib
-
-    there = store.parquet_files()
-    for rel in sorted(r for r in set(there) | set(listed) if _chosen(r, subsets, split)):
-        if rel not in listed:
-            raise ValueError(f"{store.where(rel)}: not listed in {store.where(MANIFEST)} (push again)")
-        if rel not in there:
-            raise ValueError(f"{store.where(rel)}: listed in {store.where(MANIFEST)} but missing (push again)")
-        data = store.read_bytes(rel)
-        if len(data) != listed[rel]["bytes"] or hashlib.sha256(data).hexdigest() != listed[rel]["sha256"]:
-            raise ValueError(f"{store.where(rel)}: sha256 differs from {store.where(MANIFEST)}: truncated or edited (push again)")
 
 
 def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
@@ -191,34 +227,41 @@ def load_takes(root, subsets: list[str] | None = None, split: str | None = None,
                cache: Path | None = None) -> list[TakeArrays]:
     """Read the takes of some subsets and one split from a shard dataset, in take and frame order (one rig only).
 
-    One part file is read at a time, so loading holds no more than the takes and one file's table. With `cache`
-    (a local folder), each file's takes are kept there uncompressed under the file's sha256 and memory-mapped:
-    the takes then cost page cache, shared between processes and given back under pressure, instead of the
-    process's own memory, and a second load reads nothing but the manifest and the files' hashes.
+    Each part file is read once, checked against the manifest's sha256, and parsed from those same bytes, one at a
+    time. With `cache` (a local folder), each file's takes are kept there uncompressed under the file's sha256 and
+    memory-mapped: the takes then cost page cache, shared between processes and given back under pressure, instead
+    of the process's own memory. The cache is filled only from checked bytes, so a later load takes a file's takes
+    from it after checking the file's size (and, in a local folder, its sha256) without parsing it, or, from a
+    remote, without downloading it; an entry found damaged is rebuilt.
     """
     manifest = read_manifest(root)
     dim = int(manifest["feature_dim"])
     rig = one_rig(manifest, subsets or sorted(manifest.get("subsets", {})), str(root))
     width = len(manifest["rigs"][rig]["channels"]) if rig else 0
-    verify_files(root, manifest, subsets, split)
     store = _Store(root)
     listed = manifest.get("files") or {}
     out = []
-    for rel in sorted(r for r in listed if _chosen(r, subsets, split)):
+    for rel, key in part_keys(store, manifest, subsets, split).items():
         subset = _partition(rel).get("subset", "")
-        read = lambda rel=rel: _read_file(store, rel, dim, width)  # noqa: E731
-        takes = _cached(Path(cache), listed[rel]["sha256"], read) if cache is not None else read()
+        read = lambda key=key, info=listed[rel]: _read_file(checked_bytes(store, key, info), dim, width)  # noqa: E731
+        if cache is None:
+            takes = read()
+        else:
+            if not store.remote and sha256_file(Path(store.base) / key) != listed[rel]["sha256"]:
+                raise ValueError(_differs(store, key))  # a cached copy never hides an edited local file
+            takes = _cached(Path(cache), listed[rel]["sha256"], read)
         out += [TakeArrays(take, subset, a["features"], a["targets"], a["mask"], a["valid"], rig, a.get("padded"))
                 for take, a in takes if len(a["valid"])]
     return sorted(out, key=lambda t: t.take)
 
 
-def _read_file(store: _Store, rel: str, dim: int, width: int) -> list[tuple[str, dict[str, np.ndarray]]]:
-    """A part file's takes (one per file as the shard stage writes them; more in older or hand-made datasets), each
-    in frame order, as owned, writable arrays (torch may not wrap Arrow's read-only buffers)."""
+def _read_file(data: bytes, dim: int, width: int) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """A part file's takes from its checked bytes (one per file as the shard stage writes them; more in older or
+    hand-made datasets), each in frame order, as owned, writable arrays (torch may not wrap Arrow's read-only buffers)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pq.read_table(f"{store.base}/{rel}", filesystem=store.fs, columns=TAKE_COLUMNS)
+    table = pq.read_table(pa.BufferReader(data), columns=TAKE_COLUMNS)
     table = table.sort_by([("take", "ascending"), ("frame", "ascending")])
     takes = table.column("take").to_numpy(zero_copy_only=False)
     feats = np.array(table.column("mfcc").combine_chunks().flatten(), dtype=np.float32).reshape(-1, dim)
@@ -231,30 +274,66 @@ def _read_file(store: _Store, rel: str, dim: int, width: int) -> list[tuple[str,
 
 
 def _cached(cache: Path, sha: str, read) -> list[tuple[str, dict[str, np.ndarray]]]:
-    """A part file's takes memory-mapped from `cache/v1/<sha256>/` (written first when absent: each take's
-    features padded for 64-frame windows, its own features a view into them)."""
+    """A part file's takes memory-mapped from `cache/v1/<sha256>/`, written first when absent (each take's features
+    padded for 64-frame windows, its own features a view into them); an entry that fails its check is set aside and
+    written again."""
+    folder = cache / f"v{CACHE_VERSION}" / sha
+    for attempt in range(3):
+        if not (folder / "takes.json").is_file():  # written last: its presence means the folder is whole
+            _fill(folder, read())
+        try:
+            return _open_entry(folder)
+        except (OSError, ValueError) as exc:
+            problem = " ".join(str(exc).split())[:160]
+            _set_aside(folder)  # damaged (a file deleted or truncated), or being set aside by another process
+    raise ValueError(f"{folder}: take cache entry still unreadable after rebuilding it ({problem}); delete {cache}")
+
+
+def _fill(folder: Path, takes: list[tuple[str, dict[str, np.ndarray]]]) -> None:
     import json
 
     from dag import durable
 
-    folder = cache / f"v{CACHE_VERSION}" / sha
-    if not (folder / "takes.json").is_file():  # written last: its presence means the folder is whole
-        takes = read()
-        with durable.placing_once(folder) as tmp:  # two trainings may fill the same take at once
-            for i, (_, a) in enumerate(takes):
-                np.save(tmp / f"{i}.padded.npy", pad_for_windows(a["features"], CACHE_WINDOW), allow_pickle=False)
-                for n in ("targets", "mask", "valid"):
-                    np.save(tmp / f"{i}.{n}.npy", a[n], allow_pickle=False)
-            (tmp / "takes.json").write_text(json.dumps([t for t, _ in takes]))
-    tries = 3  # another process may be putting the same file's takes in place at this instant
-    while True:
-        try:
-            return [(take, _mapped(folder, i)) for i, take in enumerate(json.loads((folder / "takes.json").read_text()))]
-        except FileNotFoundError:
-            tries -= 1
-            if not tries:
-                raise
-            time.sleep(0.05)
+    with durable.placing_once(folder) as tmp:  # two trainings may fill the same take at once
+        for i, (_, a) in enumerate(takes):
+            np.save(tmp / f"{i}.padded.npy", pad_for_windows(a["features"], CACHE_WINDOW), allow_pickle=False)
+            for n in ("targets", "mask", "valid"):
+                np.save(tmp / f"{i}.{n}.npy", a[n], allow_pickle=False)
+        (tmp / "takes.json").write_text(json.dumps([t for t, _ in takes]))
+
+
+def _set_aside(folder: Path) -> None:
+    """Move a cache entry out of the way (one rename, so no reader sees half of it) and remove it."""
+    import os
+    import shutil
+
+    from dag import durable
+
+    aside = folder.with_name(f".{folder.name}.{os.getpid()}{durable.TMP_MARK}-bad")
+    try:
+        os.rename(folder, aside)
+    except OSError:
+        return  # already gone
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def _open_entry(folder: Path) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """A cache entry's takes, each file's header and length checked against the take's frame count."""
+    import json
+
+    names = json.loads((folder / "takes.json").read_text())
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ValueError("takes.json: not a list of take names")
+    out = []
+    for i, take in enumerate(names):
+        a = _mapped(folder, i)
+        n = len(a["valid"])
+        kinds = {k: (v.dtype, v.shape[0]) for k, v in a.items() if k != "features"}
+        if kinds != {"padded": (np.float32, n + CACHE_WINDOW - 1), "targets": (np.float32, n), "mask": (np.bool_, n),
+                     "valid": (np.bool_, n)} or a["padded"].ndim != 2 or a["targets"].shape != a["mask"].shape:
+            raise ValueError(f"take {i}: arrays of unequal lengths or kinds")
+        out.append((take, a))
+    return out
 
 
 def _mapped(folder: Path, i: int) -> dict[str, np.ndarray]:

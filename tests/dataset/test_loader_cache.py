@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from dataset.loader import ContiguousRuns, FrameWindows, load_takes
@@ -40,3 +41,19 @@ def test_an_edited_shard_is_refused_even_with_a_cache(tmp_path):
         assert "sha256 differs" in str(exc)
     else:
         raise AssertionError("an edited part file was loaded from the cache")
+
+
+@pytest.mark.parametrize("damage", ["delete", "truncate", "names"])
+def test_a_damaged_cache_entry_is_rebuilt(tmp_path, damage):
+    shards = write_tiny_shards(tmp_path / "shards")
+    plain = load_takes(shards, ["F1"], "train")
+    load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
+    entry = next((tmp_path / "cache" / "v1").iterdir())
+    victim = entry / ("takes.json" if damage == "names" else "1.targets.npy")
+    if damage == "delete":
+        victim.unlink()
+    else:
+        victim.write_bytes(victim.read_bytes()[: victim.stat().st_size // 2])
+    assert _same(plain, load_takes(shards, ["F1"], "train", cache=tmp_path / "cache"))
+    again = load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")  # the rebuilt entry serves
+    assert _same(plain, again) and all(isinstance(t.padded, np.memmap) for t in again)

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import threading
 
+import numpy as np
 import pytest
 
 from dataset.loader import load_takes
@@ -55,3 +58,36 @@ def test_newer_schema_is_refused(shards):
     (shards / "_manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match=r"_manifest\.json: shard schema 99, expected 3; rerun shard"):
         load_takes(shards, ["F1"], "train")
+
+
+def test_a_part_replaced_while_loading_is_never_loaded_unchecked(shards, tmp_path):
+    """Another process swaps the part file between its checked content and other content while takes load (with a
+    cache, which must never be filled from unchecked bytes): every load returns the checked content or is refused."""
+    other = write_tiny_shards(tmp_path / "other", subsets=("F1",), seed=1)
+    good, bad = (shards / PART).read_bytes(), (other / PART).read_bytes()
+    expected = load_takes(shards, ["F1"], "train")
+    stop = threading.Event()
+
+    def swap() -> None:
+        tmp = shards / PART.replace("part-00000", ".swap")
+        while not stop.is_set():
+            for data in (bad, good):
+                tmp.write_bytes(data)
+                os.replace(tmp, shards / PART)
+
+    swapper = threading.Thread(target=swap)
+    swapper.start()
+    loaded = 0
+    try:
+        for i in range(80):
+            try:
+                got = load_takes(shards, ["F1"], "train", cache=tmp_path / f"cache{i}")
+            except ValueError:
+                continue
+            loaded += 1
+            assert [t.take for t in got] == [t.take for t in expected]
+            assert all(np.array_equal(a.features, b.features) for a, b in zip(got, expected)), f"load {i}: unchecked bytes"
+    finally:
+        stop.set()
+        swapper.join()
+    assert loaded  # some loads ran while the checked content was in place

@@ -94,26 +94,91 @@ def test_pushed_shards_read_back_the_same_and_train_the_same_model(s3, workspace
     assert one["weights_sha"] == two["weights_sha"]
 
 
-def test_an_interrupted_push_leaves_the_remote_manifest_at_the_old_version(s3, workspace, monkeypatch):
-    from dataset.loader import read_manifest
+def _s3fs(endpoint: str = ENDPOINT):
+    from pyarrow import fs
+
+    return fs.S3FileSystem(access_key=KEY, secret_key=SECRET, endpoint_override=endpoint, scheme="http",
+                           region="us-east-1")
+
+
+def _same(a, b) -> bool:
+    return [t.take for t in a] == [t.take for t in b] and all(
+        np.array_equal(x.features, y.features) and np.array_equal(x.targets, y.targets) for x, y in zip(a, b))
+
+
+def _new_version(ws) -> None:
+    """Every part of the workspace's shards replaced by new content (another seed): a new version of the dataset."""
+    from tests.training.conftest import write_tiny_shards
+
+    shutil.rmtree(ws / "shards")
+    write_tiny_shards(ws / "shards", seed=7)
+
+
+def test_an_interrupted_push_leaves_the_old_version_loadable(s3, workspace, monkeypatch):
+    from dataset.loader import load_takes, read_manifest
 
     a2f(workspace, "push", "--only", "shards", check=True, env=CREDS)
     for k, v in CREDS.items():
         monkeypatch.setenv(k, v)
-    old = read_manifest(_uri(workspace))
-    manifest = json.loads((workspace / "shards" / "_manifest.json").read_text())
-    for rel, info in manifest["files"].items():  # every part changes: a new version of the dataset
-        path = workspace / "shards" / rel
-        path.write_bytes(path.read_bytes() + b"\0")
-        info["bytes"] += 1
-        info["sha256"] = __import__("hashlib").sha256(path.read_bytes()).hexdigest()
-    manifest["note"] = "v2"
-    (workspace / "shards" / "_manifest.json").write_text(json.dumps(manifest))
+    old, old_takes = read_manifest(_uri(workspace)), load_takes(workspace / "shards")
+    _new_version(workspace)
     env = dict(os.environ, PYTHONPATH=str(REPO), **CREDS, A2F_KILL_AT="push:1")  # SIGKILL after the first part
     proc = subprocess.run([sys.executable, "-m", "dag.cli", "-C", str(workspace), "push", "--only", "shards"], env=env,
                           capture_output=True, start_new_session=True, timeout=120)
     assert proc.returncode == -signal.SIGKILL
-    assert read_manifest(_uri(workspace)) == old  # readers still see the old, whole version
+    assert read_manifest(_uri(workspace)) == old
+    assert _same(load_takes(_uri(workspace)), old_takes)  # the old version still loads, every part checked
+
+
+@pytest.mark.parametrize("damage", ["edit", "truncate", "delete"])
+def test_push_repairs_a_part_damaged_on_the_remote(s3, workspace, monkeypatch, damage):
+    from dataset.loader import load_takes
+
+    a2f(workspace, "push", "--only", "shards", check=True, env=CREDS)
+    for k, v in CREDS.items():
+        monkeypatch.setenv(k, v)
+    rel, info = sorted(json.loads((workspace / "shards" / "_manifest.json").read_text())["files"].items())[0]
+    key = f"{BUCKET}/{workspace.parent.name}/shards/objects/{info['sha256']}.parquet"
+    fs = _s3fs()
+    data = bytearray(workspace.joinpath("shards", rel).read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    if damage == "delete":
+        fs.delete_file(key)
+    else:
+        with fs.open_output_stream(key) as out:
+            out.write(bytes(data if damage == "edit" else data[:-100]))
+    with pytest.raises(ValueError, match=r"(sha256 differs|missing) .*\(push again\)"):
+        load_takes(_uri(workspace))
+    proc = a2f(workspace, "push", "--only", "shards", check=True, env=CREDS)
+    assert "1 parts uploaded" in proc.stdout, proc.stdout
+    assert _same(load_takes(_uri(workspace)), load_takes(workspace / "shards"))
+
+
+def test_push_skips_links_in_models_with_a_note(s3, workspace, tmp_path):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "secret.txt").write_text("not for the remote")
+    (workspace / "models" / "F" / "link.txt").symlink_to(outside / "secret.txt")
+    (workspace / "models" / "dirlink").symlink_to(outside)
+    proc = a2f(workspace, "push", "--only", "models", check=True, env=CREDS)
+    assert "models/F/link.txt: a link, not pushed" in proc.stdout and "models/dirlink: a link, not pushed" in proc.stdout
+    assert "models -> " in proc.stdout and ": 1 files" in proc.stdout
+    from pyarrow import fs as pafs
+
+    names = [i.path for i in _s3fs().get_file_info(pafs.FileSelector(f"{BUCKET}/{tmp_path.name}/models", recursive=True))]
+    assert any(n.endswith("F/note.txt") for n in names) and not any(n.endswith(("/link.txt", "/secret.txt")) or "/dirlink" in n for n in names)
+
+
+def test_the_remote_fault_campaign_short(s3, tmp_path):
+    """bench/remote_faults.py --quick: kills at part boundaries and mid-part, tampering, two pushes at once."""
+    out = tmp_path / "faults.json"
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "remote_faults.py"), "--quick", "--endpoint", ENDPOINT,
+                           "--prefix", tmp_path.name, "--out", str(out)], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(REPO), **CREDS))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    result = json.loads(out.read_text())["summary"]
+    assert result["trials"] >= 8 and result["unreadable_versions"] == 0 and result["unrepaired"] == 0
+    assert result["tamper_undetected"] == 0
 
 
 @pytest.mark.parametrize("env, endpoint", [({"AWS_ACCESS_KEY_ID": KEY, "AWS_SECRET_ACCESS_KEY": "wrong"}, None),
@@ -157,3 +222,38 @@ def test_two_node_torchrun_trains_from_the_remote(s3, workspace, tmp_path):
     summary = json.loads((tmp_path / "ddp" / "summary.json").read_text())
     assert summary["world"] == 2 and summary["rank"] == 0 and (tmp_path / "ddp" / "best.pt").is_file()
     assert '"rank": 1, "world": 2' in outs[1]  # the second node trained too, on its share of the runs
+
+
+@pytest.mark.parametrize("uri", ["s3://key:S3CR3T@a2f/x/shards?endpoint_override=127.0.0.1:1&scheme=http",
+                                 "s3://a2f/x/shards?endpoint_override=127.0.0.1:1&scheme=http&access_key=k&secret_key=S3CR3T",
+                                 "s3://a2f/x/shards?secret_key=S3CR3T"])
+def test_credentials_in_a_shards_uri_are_refused_without_echoing_them(uri):
+    from dataset.loader import load_takes
+
+    with pytest.raises(ValueError) as exc:
+        load_takes(uri)
+    assert "credentials in a URI are refused" in str(exc.value) and "S3CR3T" not in str(exc.value)
+
+
+def _declare(ws, **remote) -> None:
+    params = yaml.safe_load((ws / "params.yaml").read_text())
+    params["remotes"] = {"store": remote}
+    (ws / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+def test_credentials_in_a_remote_url_are_refused_in_one_line(tmp_path):
+    ws = tmp_path / "ws"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    _declare(ws, url="s3://key:S3CR3T@a2f/x", endpoint="http://127.0.0.1:1")
+    proc = a2f(ws, "push", "--only", "models")
+    assert proc.returncode == 2 and "remotes.store.url: credentials in a URI are refused" in proc.stderr
+    assert "S3CR3T" not in proc.stdout + proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_params_masks_remote_credentials(tmp_path):
+    ws = tmp_path / "ws"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    _declare(ws, url="s3://a2f/x", endpoint="http://u:PASSW0RD@127.0.0.1:1", access_key="KEYID", secret_key="S3CR3T")
+    proc = a2f(ws, "params", check=True)
+    assert "S3CR3T" not in proc.stdout and "KEYID" not in proc.stdout and "PASSW0RD" not in proc.stdout
+    assert yaml.safe_load(proc.stdout)["remotes"]["store"]["secret_key"] == "***"
