@@ -111,9 +111,10 @@ def cmd_params(args: argparse.Namespace) -> int:
     import yaml
 
     from . import spec
+    from .credentials import masked
 
     pipeline = spec.load(_workspace(args), list(args.set or []))
-    print(yaml.safe_dump(pipeline.params, sort_keys=False).rstrip())
+    print(yaml.safe_dump(masked(pipeline.params), sort_keys=False).rstrip())  # credentials never printed
     return 0
 
 
