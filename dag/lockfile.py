@@ -15,11 +15,12 @@ from typing import Any
 
 import yaml
 
-from .errors import SpecError
-from . import durable
+from .errors import InputError, SpecError
+from . import durable, yamlio
 from .fsutil import atomic_write_bytes
 
 LOCK_FILE = "pipelines.lock"
+MAX_LOCK_BYTES = 1 << 30  # the lock is a2f's own record, but a clone may bring any file under its name
 SCHEMA = 1
 VOLATILE = ("finished", "duration_s")  # fields that differ between identical runs
 MIRROR = Path(".a2f") / "lock.json"  # the lock as JSON, keyed by the lock's stat: read ~20x faster than the YAML
@@ -94,9 +95,9 @@ class Lockfile:
         doc = _read_mirror(root, st)
         if doc is None:
             try:
-                doc = yaml.load(self.path.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-            except (yaml.YAMLError, UnicodeDecodeError) as exc:
-                raise SpecError(f"{LOCK_FILE}: unreadable ({str(exc).splitlines()[0]}); delete it to rebuild everything") from None
+                doc = yamlio.load_file(self.path, LOCK_FILE, max_bytes=MAX_LOCK_BYTES)
+            except InputError as exc:
+                raise SpecError(f"{exc}; delete it to rebuild everything") from None
             if isinstance(doc, dict) and doc.get("schema") == SCHEMA:
                 _write_mirror(root, st, doc)
         if not isinstance(doc, dict) or doc.get("schema") != SCHEMA or not isinstance(doc.get("stages", {}), dict):

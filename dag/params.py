@@ -7,27 +7,19 @@ import difflib
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from .errors import SpecError
+from . import yamlio
+from .errors import InputError, SpecError
 
 _MISSING = object()
 
 
 def load_yaml(path: Path, shown: str | None = None) -> Any:
-    """Parse one YAML file safely, turning syntax errors into a one-line SpecError naming it (`shown`, or its name)."""
-    shown = shown or path.name
+    """Parse one YAML file safely and bounded (dag.yamlio), turning any fault into a one-line SpecError naming it
+    (`shown`, or its name)."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpecError(f"{shown}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise SpecError(f"{shown}:{where}: invalid YAML: {problem}") from None
+        return yamlio.load_file(path, shown or path.name)
+    except InputError as exc:
+        raise SpecError(str(exc)) from None
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -85,8 +77,8 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not key:
         raise SpecError(f"--set {text!r}: expected key=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError:
+        value = yamlio.load(raw, f"--set {key}") if raw.strip() else ""
+    except InputError:
         value = raw
     return key, value
 

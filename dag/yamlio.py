@@ -99,6 +99,10 @@ def load(text: str | bytes, source: str, max_bytes: int = MAX_BYTES) -> object:
 def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES) -> object:
     """`load` of a file, reading at most `max_bytes` + 1 bytes of it; OSError passes through."""
     source = source or path.name
+    chunks: list[bytes] = []
+    total = 0
     with open(path, "rb") as fh:
-        data = fh.read(max_bytes + 1)
-    return load(data, source, max_bytes)
+        while total <= max_bytes and (chunk := fh.read(min(1 << 20, max_bytes + 1 - total))):
+            chunks.append(chunk)
+            total += len(chunk)
+    return load(b"".join(chunks), source, max_bytes)

@@ -6,7 +6,7 @@ import random
 from functools import lru_cache
 from pathlib import Path
 
-import yaml
+from dag import yamlio
 
 WORDS = Path(__file__).resolve().parents[1] / "data" / "words.yaml"
 
@@ -24,7 +24,7 @@ TEMPLATES = (
 
 @lru_cache(maxsize=1)
 def _words() -> dict[str, list[str]]:
-    return yaml.safe_load(WORDS.read_text(encoding="utf-8"))
+    return yamlio.load_file(WORDS, "words.yaml")
 
 
 def _base(verb_past: str) -> str:
