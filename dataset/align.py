@@ -75,7 +75,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
     g = sync.to_grid(t, values, tracking, grid_t, opts.max_gap_frames)
     recorded = mask.any(axis=0)
 
-    audio, rate = read_mono(raw / session.audio.file)
+    audio, rate = read_mono(raw / session.audio.file, max_seconds=_audio_bound(imported, len(grid_t) / sync.FPS))
     a0_reported = float(session.audio.first_sample_time)
     clock_file = raw / AUDIO_CLOCK
     if clock_file.is_file():
@@ -124,6 +124,22 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
     )
     return out, placed, report
+
+
+def _audio_bound(imported: Path, take_s: float) -> float:
+    """The longest audio this take may decode: the length import checked against its export (import_report.json),
+    or, for a table imported without that check, the take's length within import's default tolerance."""
+    from .duration import longest_partner
+    from .importer import ImportOptions
+
+    try:
+        checked = float(json.loads((imported / "import_report.json").read_text(encoding="utf-8")).get("audio_seconds") or 0)
+    except (OSError, ValueError, AttributeError, TypeError):
+        checked = 0.0
+    if checked > 0:
+        return checked
+    opts = ImportOptions()
+    return longest_partner(take_s, opts.max_duration_gap_s, opts.max_duration_gap)
 
 
 def run(params: dict, ctx) -> None:

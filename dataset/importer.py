@@ -15,11 +15,14 @@ import pyarrow.csv as pacsv
 from capture.rigs import Rig, builtin
 from dag.errors import show
 
+from .duration import AudioLength
 from .matrix import MATRIX_SUFFIXES, read_matrix
 from .names import FACESHIFT_META, LIVELINK_META, ImportError_, map_columns
 from .schema import fixed_list, imported_schema
 
 _SNIFF = 1 << 16
+MAX_EXPORT_FPS = 240  # rows per second of audio a timestamped CSV may hold, counted before it is parsed
+EXTRA_COLUMNS = 16  # columns a CSV may have beyond its rig's channels and its format's own (blank, unused)
 NAMES_FILE = "solver_names.npy"  # the names half of a .npy pair export, beside solver.npy in a take folder
 
 
@@ -31,6 +34,8 @@ class ImportOptions:
     max_nan_fraction: float = 0.05  # rows with missing values are dropped up to this fraction
     max_bytes: int = 1 << 30
     livelink_timecode_fps: float = 0.0  # 0: from the timecodes (60 when frame numbers reach 30)
+    max_duration_gap_s: float = 5.0  # an export's length and its audio's may differ by this much, or by
+    max_duration_gap: float = 0.1  # this fraction of the shorter of the two, whichever is larger
 
 
 @dataclass
@@ -48,6 +53,7 @@ class ImportReport:
     channels_present: list[str] = field(default_factory=list)
     fps_estimate: float = 0.0
     tongue_kept: bool = False
+    audio_seconds: float = 0.0  # the audio's length from its header, as checked against the export (0: not checked)
 
 
 def sniff(path: Path, opts: ImportOptions, matrix_ok: bool = False) -> tuple[str, list[str]]:
@@ -118,22 +124,33 @@ def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportEr
 
 
 def read_export(path: Path, opts: ImportOptions | None = None, rig: Rig | None = None, fps: float | None = None,
-                names_path: Path | None = None, face_region: str = "full") -> tuple[pa.Table, ImportReport]:
-    """Parse and check one export for `rig` (default faceshift51); the table (values 0-100) and its report."""
+                names_path: Path | None = None, face_region: str = "full",
+                audio: Path | None = None) -> tuple[pa.Table, ImportReport]:
+    """Parse and check one export for `rig` (default faceshift51); the table (values 0-100) and its report.
+
+    With `audio`, the export's size is bounded by the audio's length (from its header) before it is decoded,
+    and the two lengths must agree within import.max_duration_gap_s / import.max_duration_gap.
+    """
     opts = opts or ImportOptions()
     rig = rig or builtin("faceshift51")
     region = rig.recorded(face_region)
+    length = None if audio is None else AudioLength.of(audio, opts.max_duration_gap_s, opts.max_duration_gap)
     if path.suffix.lower() in MATRIX_SUFFIXES:
-        return _read_matrix(path, rig, opts, fps, names_path, region)
+        return _read_matrix(path, rig, opts, fps, names_path, region, length)
     fmt, header = sniff(path, opts, matrix_ok=fps is not None)
     if fmt == "matrix":
-        return _read_matrix(path, rig, opts, fps, names_path, region)
+        return _read_matrix(path, rig, opts, fps, names_path, region, length)
     meta = FACESHIFT_META if fmt == "faceshift" else LIVELINK_META
+    _check_width(path, header, rig, meta)
     cmap = map_columns(str(path), header, meta, rig)
+    if length is not None:
+        length.check_rows(path, MAX_EXPORT_FPS)
     table = _read_csv(path, header)
     n = table.num_rows
     lower = {h.strip().lower(): h for h in header}
     t = _times(path, table, fmt, lower, opts)
+    if length is not None:
+        length.check(path, float(t[-1] - t[0]) + (float(np.median(np.diff(t))) if n > 1 else 0.0), f"its {n} rows")
     scale = 100.0 if fmt == "livelink" else 1.0  # Live Link writes 0-1, Faceshift-style 0-100
     cols = list(cmap.channel_cols.items())
     sub = np.stack([table.column(c).to_numpy(zero_copy_only=False) for _, c in cols], axis=1) * scale
@@ -143,13 +160,21 @@ def read_export(path: Path, opts: ImportOptions | None = None, rig: Rig | None =
     keep = ~nan_rows
     report = ImportReport(source=path.name, format=fmt, rig=rig.name, rows_in=n, rows_out=int(keep.sum()),
                           nan_rows_dropped=int(nan_rows.sum()), tracking_lost_rows=int((tracking[keep] == 0).sum()),
-                          values_clipped=clipped, fps_estimate=_fps(t))
+                          values_clipped=clipped, fps_estimate=_fps(t), audio_seconds=length.seconds if length else 0.0)
     tongue = None
     if cmap.tongue_col is not None:
         tongue = table.column(cmap.tongue_col).to_numpy(zero_copy_only=False)[keep] * scale
         report.tongue_kept = True
     return _table(rig, [i for i, _ in cols], sub[keep], t[keep], frame[keep], tracking[keep] == 1,
                   None if head is None else head[keep], tongue, report, region)
+
+
+def _check_width(path: Path, header: list[str], rig: Rig, meta: set[str]) -> None:
+    """ImportError_ for a header wider than the rig's channels, the format's own columns and EXTRA_COLUMNS."""
+    limit = rig.width + len(meta) + 1 + EXTRA_COLUMNS  # + 1: a tongue column kept aside
+    if len(header) > limit:
+        raise ImportError_(f"{path}: line 1: {len(header)} columns, more than the {limit} that rig {rig.name}'s "
+                           f"{rig.width} channels and the format's {len(meta)} other columns allow")
 
 
 def _read_csv(path: Path, header: list[str]) -> pa.Table:
@@ -279,14 +304,18 @@ def _table(rig: Rig, present: list[int], sub: np.ndarray, t: np.ndarray, frame: 
 
 
 def _read_matrix(path: Path, rig: Rig, opts: ImportOptions, fps: float | None, names_path: Path | None,
-                 region: list[bool]) -> tuple[pa.Table, ImportReport]:
+                 region: list[bool], length: AudioLength | None = None) -> tuple[pa.Table, ImportReport]:
     """A names list plus a frames x channels matrix (.npy pair, .npz, or CSV of names) at `fps`, from the audio's start."""
     if not fps or fps <= 0:
         raise ImportError_(f"{path}: a matrix export has no timestamps: give its frame rate (add-take --fps N)")
+    frames_ok = None if length is None else lambda k: length.check(path, k / fps, f"its {k} frames at {fps:g} fps")
     if path.suffix.lower() in MATRIX_SUFFIXES:
-        names, matrix = read_matrix(path, names_path, rig, opts.max_bytes)
+        names, matrix = read_matrix(path, names_path, rig, opts.max_bytes, frames_ok)
     else:  # CSV with the rig's names as header
         _, names = sniff(path, opts, matrix_ok=True)
+        _check_width(path, names, rig, set())
+        if length is not None:
+            length.check_rows(path, fps)
         table = _read_csv(path, names)
         matrix = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in names if c.strip()], axis=1)
         names = [c for c in names if c.strip()]
@@ -298,10 +327,13 @@ def _read_matrix(path: Path, rig: Rig, opts: ImportOptions, fps: float | None, n
     nan_rows = _nan_rows(sub, where, opts)
     clipped = _check_range(sub, rig.scale, where, opts)
     n = len(sub)
+    if frames_ok is not None:
+        frames_ok(n)
     keep = ~nan_rows
     t = np.arange(n) / float(fps)
     report = ImportReport(source=path.name, format="matrix", rig=rig.name, rows_in=n, rows_out=int(keep.sum()),
-                          nan_rows_dropped=int(nan_rows.sum()), values_clipped=clipped, fps_estimate=float(fps))
+                          nan_rows_dropped=int(nan_rows.sum()), values_clipped=clipped, fps_estimate=float(fps),
+                          audio_seconds=length.seconds if length else 0.0)
     return _table(rig, [i for i, _ in cols], sub[keep], t[keep], np.arange(n)[keep], np.ones(int(keep.sum()), bool),
                   None, None, report, region)
 
@@ -313,20 +345,28 @@ def report_json(report: ImportReport) -> str:
     return json.dumps(asdict(report), indent=2) + "\n"
 
 
+def read_take(take: Path, session, opts: ImportOptions | None = None) -> tuple[pa.Table, ImportReport]:
+    """A take folder's export exactly as import reads it (`a2f attach-solver` checks with this too): session.json's
+    export, rig, frame rate and face region, with the take's names file when it has one; no clock shift."""
+    from capture.rigs import for_take
+
+    names = take / NAMES_FILE
+    audio = take / session.audio.file  # its length bounds the export (align fails a take without audio)
+    return read_export(take / session.solver, opts, for_take(take, session.rig), fps=session.fps,
+                       names_path=names if names.is_file() else None, face_region=session.face_region,
+                       audio=audio if audio.is_file() else None)
+
+
 def run(params: dict, ctx) -> None:
     """Pipeline stage: import the take's solver export into `imported/<item>/`."""
     import pyarrow.parquet as pq
 
     from capture.session import Session
 
-    from capture.rigs import for_take
-
     take = ctx.deps[0]
     session = Session.read(take)
     opts = ImportOptions(**(params.get("import") or {}))
-    names = take / NAMES_FILE
-    table, report = read_export(take / session.solver, opts, for_take(take, session.rig), fps=session.fps,
-                                names_path=names if names.is_file() else None, face_region=session.face_region)
+    table, report = read_take(take, session, opts)
     if session.solver_time_shift_s:  # an export attached to a captured take, on its own clock
         i = table.schema.get_field_index("time")
         table = table.set_column(i, table.schema.field(i), pa.array(table.column(i).to_numpy() + session.solver_time_shift_s))

@@ -142,3 +142,47 @@ def flac_lying(path: Path, claim_frames: int = (1 << 36) - 1, channels: int = 8,
     data[26:42] = bytes(16)
     path.write_bytes(bytes(data))
     return path
+
+
+_WRAPPER = """
+import json, resource, subprocess, sys, time
+start = time.monotonic()
+try:
+    proc = subprocess.run(sys.argv[2:], capture_output=True, text=True, timeout=float(sys.argv[1]))
+    rc, out, err = proc.returncode, proc.stdout, proc.stderr
+except subprocess.TimeoutExpired as exc:
+    rc, out, err = "timeout", str(exc.stdout or ""), str(exc.stderr or "")
+seconds = time.monotonic() - start
+peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+print(json.dumps({"rc": rc, "stdout": out, "stderr": err, "seconds": seconds, "peak_kb": peak}))
+"""
+
+
+def measure(args: list[str], timeout: float = 120, address_space: int | None = None, env: dict | None = None) -> dict:
+    """Run `args` under a small wrapper process (its only child): exit code, output, seconds and peak RSS in kB.
+
+    `address_space` caps the command's virtual memory (RLIMIT_AS), so a bomb that gets through fails fast
+    instead of eating the machine."""
+    import json
+    import resource
+    import subprocess
+    import sys
+
+    def limit() -> None:
+        if address_space is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (address_space, address_space))
+
+    proc = subprocess.run([sys.executable, "-c", _WRAPPER, str(timeout), *args], capture_output=True, text=True,
+                          timeout=timeout + 30, env=env, preexec_fn=limit)
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    text = (result["stdout"] + result["stderr"]).strip()
+    result["lines"] = text.splitlines()
+    result["traceback"] = "Traceback (most recent call last)" in text
+    return result
+
+
+def a2f_args(ws: Path, *args: str) -> list[str]:
+    """The real CLI's command line for workspace `ws`."""
+    import sys
+
+    return [sys.executable, "-m", "dag.cli", "-C", str(ws), *args]

@@ -73,3 +73,32 @@ def test_matrix_without_frame_rate_is_refused(tmp_path):
     v, n = _bad(tmp_path)
     with pytest.raises(ImportError_, match=r"v\.npy: a matrix export has no timestamps: give its frame rate"):
         read_export(v, rig=RIG, names_path=n)
+
+
+def test_npz_decoded_size_is_checked_from_its_header_before_decoding(tmp_path):
+    import tracemalloc
+
+    from dataset.matrix import read_matrix
+    from tests import bombs as B
+
+    bomb = B.npz_bomb(tmp_path / "bomb.npz", 400_000, 32)  # 102 MB of zeros, deflated to about 100 kB
+    tracemalloc.start()
+    try:
+        with pytest.raises(ImportError_, match=r"bomb\.npz: its members declare 0\.10 GB uncompressed, "
+                                               r"more than import\.max_bytes \(0\.05 GB\)$"):
+            read_matrix(bomb, None, make("toy32", [f"c{i}" for i in range(32)]), max_bytes=50_000_000)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000
+
+
+def test_export_and_audio_of_different_lengths_are_refused_naming_both(tmp_path):
+    values, names, audio = write_take(tmp_path, 0, seconds=12)
+    long = tmp_path / "long.npy"
+    np.save(long, np.tile(np.load(values), (25, 1)))  # 300 s of frames for 12 s of audio
+    with pytest.raises(ImportError_, match=rf"long\.npy: its 9000 frames at 30 fps last 300\.0 s, its audio {audio} 12\.0 s: "
+                                           r"more than the 5\.0 s apart"):
+        read_export(long, rig=RIG, fps=30, names_path=names, audio=audio)
+    table, report = read_export(values, rig=RIG, fps=30, names_path=names, audio=audio)
+    assert table.num_rows == 360 and report.audio_seconds == 12.0

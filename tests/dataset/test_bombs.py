@@ -1,0 +1,92 @@
+"""Size bombs through the real CLI (a few of bench/bombs.py's cases): each ends in one line, nothing is added, and
+the command's peak RSS stays near a good take's. RLIMIT_AS caps each command, so a regression fails fast."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+from tests import bombs as B
+from tests.conftest import REPO, a2f
+from tests.rig_takes import write_take
+
+ENV = dict(os.environ, PYTHONPATH=str(REPO))
+CAP = 3 << 30  # address space per command: a good add-take maps about 1.4 GB; a decoded bomb needs far more
+SLACK_KB = 64 << 10  # allocator and import noise over the good take's peak
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    """A workspace, a good 12 s take's files, and the peak RSS (kB) of adding it."""
+    root = tmp_path_factory.mktemp("bombs")
+    ws = root / "ws"
+    a2f(root, "init", str(ws), "--no-simulator", check=True)
+    values, names, audio = write_take(root / "good", 0, seconds=12)
+    good = B.measure(B.a2f_args(ws, "add-take", "--solver", str(values), "--channel-names", str(names), "--rig", "toy6",
+                                "--fps", "30", "--audio", str(audio), "--subset", "ST1", "--actor", "anna", "--take", "good"),
+                     address_space=CAP, env=ENV)
+    assert good["rc"] == 0, good["lines"]
+    return ws, root / "good", good["peak_kb"]
+
+
+def _refused(ws, result, *named) -> str:
+    assert result["rc"] == 2 and not result["traceback"] and len(result["lines"]) == 1, result["lines"]
+    line = result["lines"][0]
+    assert all(str(n) in line for n in named), line
+    assert sorted(p.name for p in (ws / "raw" / "ST1").iterdir()) == ["good"]  # nothing added
+    return line
+
+
+def _add(ws, solver, audio, take, *extra):
+    return B.measure(B.a2f_args(ws, "add-take", "--solver", str(solver), "--audio", str(audio), "--subset", "ST1",
+                                "--take", take, *extra), address_space=CAP, env=ENV)
+
+
+def test_npz_bomb_is_refused_from_its_header_naming_export_and_audio(studio, tmp_path):
+    ws, good, baseline = studio
+    bomb = B.npz_bomb(tmp_path / "bomb.npz", 20_000_000, 6)  # 0.96 GB of float64 frames (185 h at 30 fps), 4 MB
+    result = _add(ws, bomb, good / "audio.wav", "bomb", "--fps", "30")
+    line = _refused(ws, result, bomb, good / "audio.wav")
+    assert "20000000 frames at 30 fps" in line
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
+def test_audio_25x_longer_than_its_take_is_refused(studio, tmp_path):
+    ws, good, baseline = studio
+    audio = B.audio_long(tmp_path / "long.flac", 300, 8, 16000)  # 300 s, 8 channels, against a 12 s export
+    result = _add(ws, good / "values.npy", audio, "long", "--fps", "30")
+    _refused(ws, result, good / "values.npy", audio)
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
+def test_csv_with_rows_for_hours_is_refused_before_it_is_parsed(studio, tmp_path):
+    ws, good, baseline = studio
+    csv = B.csv_long(tmp_path / "long.csv", 400_000, ["jaw_drop", "lip_round", "lip_wide", "brow_up_l", "brow_up_r",
+                                                      "cheek_puff"])  # 3.7 h of rows
+    result = _add(ws, csv, good / "audio.wav", "rows")
+    _refused(ws, result, csv, good / "audio.wav")
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
+def test_csv_with_thousands_of_columns_is_refused_at_line_1(studio, tmp_path):
+    ws, good, _ = studio
+    csv = B.csv_wide(tmp_path / "wide.csv", 5000)
+    result = _add(ws, csv, good / "audio.wav", "wide")
+    assert "line 1: 5004 columns" in _refused(ws, result, csv)
+
+
+def test_run_refuses_a_take_whose_audio_was_swapped_for_a_long_one(studio, tmp_path):
+    ws, good, baseline = studio
+    take = ws / "raw" / "ST1" / "swapped"
+    shutil.copytree(ws / "raw" / "ST1" / "good", take)
+    (take / "session.json").write_text((take / "session.json").read_text().replace('"good"', '"swapped"'))
+    B.audio_long(take / "audio.wav", 300, 8, 16000, "WAV")
+    try:
+        result = B.measure(B.a2f_args(ws, "run", "align@ST1/swapped"), address_space=CAP, env=ENV)
+    finally:
+        shutil.rmtree(take)
+    assert result["rc"] == 1 and not result["traceback"], result["lines"]
+    assert any("solver.npy" in ln and "audio.wav" in ln and "300.0 s" in ln for ln in result["lines"]), result["lines"]
+    assert result["peak_kb"] < baseline + SLACK_KB
