@@ -169,6 +169,23 @@ def test_push_skips_links_in_models_with_a_note(s3, workspace, tmp_path):
     assert any(n.endswith("F/note.txt") for n in names) and not any(n.endswith(("/link.txt", "/secret.txt")) or "/dirlink" in n for n in names)
 
 
+def test_a_remote_of_the_older_layout_still_loads_and_push_moves_it(s3, workspace, monkeypatch):
+    """Parts stored by path (a2f before content-addressed parts) load as before; the next push publishes by content."""
+    from dataset.loader import load_takes, read_manifest
+
+    for k, v in CREDS.items():
+        monkeypatch.setenv(k, v)
+    fs, base = _s3fs(), f"{BUCKET}/{workspace.parent.name}/shards"
+    for path in sorted((workspace / "shards").rglob("*")):
+        if path.is_file():
+            with fs.open_output_stream(f"{base}/{path.relative_to(workspace / 'shards').as_posix()}") as out:
+                out.write(path.read_bytes())
+    local = load_takes(workspace / "shards")
+    assert "remote_layout" not in read_manifest(_uri(workspace)) and _same(load_takes(_uri(workspace)), local)
+    a2f(workspace, "push", "--only", "shards", check=True, env=CREDS)
+    assert read_manifest(_uri(workspace))["remote_layout"] == 2 and _same(load_takes(_uri(workspace)), local)
+
+
 def test_the_remote_fault_campaign_short(s3, tmp_path):
     """bench/remote_faults.py --quick: kills at part boundaries and mid-part, tampering, two pushes at once."""
     out = tmp_path / "faults.json"
