@@ -48,11 +48,12 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
         cat = K.load(root)
         rig = _rig(cat, take, session, channel_names, rig_name)
         R.check_subset(cat, session.subset, rig)
+        session.rig, session.fps = rig.name, float(fps or session.fps)
+        read_export(export, rig=rig, fps=session.fps, names_path=channel_names, face_region=session.face_region,
+                    audio=take / session.audio.file)  # sizes bounded (by the take's audio) before anything is read whole
         data = export.read_bytes()
         suffix = export.suffix.lower() if export.suffix.lower() in MATRIX_SUFFIXES else ".csv"
         session.solver = f"solver-{hashlib.sha256(data).hexdigest()[:12]}{suffix}"
-        session.rig, session.fps = rig.name, float(fps or session.fps)
-        read_export(export, rig=rig, fps=session.fps, names_path=channel_names, face_region=session.face_region)
         undo = None
         try:
             with durable.swapping(take) as tmp:

@@ -53,6 +53,18 @@ def test_npz_bomb_is_refused_from_its_header_naming_export_and_audio(studio, tmp
     assert result["peak_kb"] < baseline + SLACK_KB
 
 
+def test_attach_solver_refuses_an_npz_bomb_before_reading_it(studio, tmp_path):
+    ws, _, baseline = studio
+    take = ws / "raw" / "ST1" / "good"
+    before = {p.name: p.read_bytes() for p in take.iterdir()}
+    bomb = B.npz_bomb(tmp_path / "bomb.npz", 20_000_000, 6)
+    result = B.measure(B.a2f_args(ws, "attach-solver", str(take), str(bomb), "--fps", "30", "--replace"),
+                       address_space=CAP, env=ENV)
+    _refused(ws, result, bomb, take / "audio.wav")
+    assert {p.name: p.read_bytes() for p in take.iterdir()} == before
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
 def test_audio_25x_longer_than_its_take_is_refused(studio, tmp_path):
     ws, good, baseline = studio
     audio = B.audio_long(tmp_path / "long.flac", 300, 8, 16000)  # 300 s, 8 channels, against a 12 s export
