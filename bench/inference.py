@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dataset.features import FeatureParams  # noqa: E402
 from capture.rigs import builtin  # noqa: E402
-from training.infer import Animator, Streamer  # noqa: E402
+from training.infer import Animator, Streamer, bf16_unsupported  # noqa: E402
 from training.models.nets import BiLSTMAttention  # noqa: E402
 
 
@@ -68,11 +68,15 @@ def options(threads: int, compile_too: bool) -> None:
     for b in (64, 1024):
         rows.append((f"PyTorch fp32, batch {b}" + (" (a2f infer's batch)" if b == 64 else ""),
                      per_window(net, torch.randn(b, 64, 39)), 0.0))
-    with torch.autocast("cpu", dtype=torch.bfloat16):
-        with torch.no_grad():
-            diff = float((net(x).float() - ref).abs().max())
-        rows.append(("bf16 autocast, batch 256", per_window(net), diff))
-        rows.append(("bf16 autocast, batch 64 (a2f infer --precision bf16)", per_window(net, torch.randn(64, 64, 39)), diff))
+    no_bf16 = bf16_unsupported("cpu")
+    if no_bf16:
+        print(f"bf16 autocast not timed: {no_bf16} (a2f infer --precision bf16 runs fp32 here)")
+    else:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            with torch.no_grad():
+                diff = float((net(x).float() - ref).abs().max())
+            rows.append(("bf16 autocast, batch 256", per_window(net), diff))
+            rows.append(("bf16 autocast, batch 64 (a2f infer --precision bf16)", per_window(net, torch.randn(64, 64, 39)), diff))
     q = torch.ao.quantization.quantize_dynamic(net, {torch.nn.LSTM, torch.nn.Linear}, dtype=torch.qint8)
     with torch.no_grad():
         rows.append(("int8 dynamic quantisation, batch 256", per_window(q), float((q(x) - ref).abs().max())))
@@ -91,7 +95,7 @@ def options(threads: int, compile_too: bool) -> None:
     best = min(secs for _, secs, _ in rows)
     print(f"FP32 floor of these cores: {1000 * floor:.2f} ms per window ({FLOPS_PER_WINDOW / 1e6:.0f} MFLOP at "
           f"{PEAK_FP32 / 1e9:.0f} GFLOP/s); fastest here {1000 * best:.2f} ms, {floor / best:.2f}x the FP32 floor's speed "
-          "(bf16 runs on AMX tiles, whose peak is above the FP32 one)")
+          + ("" if no_bf16 else "(bf16 runs on AMX tiles where the CPU has amx_bf16, whose peak is above the FP32 one)"))
 
 
 def onnx_row(net, x, ref, threads: int) -> tuple[str, float, float]:
@@ -129,9 +133,11 @@ def precision_cost(ws: Path) -> None:
             continue
         q = torch.ao.quantization.quantize_dynamic(a.net, {torch.nn.LSTM, torch.nn.Linear}, dtype=torch.qint8)
         fp32 = rmse(predict_takes(a.net, takes, a.mean, a.std, window=a.params.window_frames), takes)
-        with torch.autocast("cpu", dtype=torch.bfloat16):
-            bf16 = rmse([p.astype(np.float32) for p in predict_takes(a.net, takes, a.mean, a.std,
-                                                                     window=a.params.window_frames)], takes)
+        bf16 = float("nan")  # not measurable where this CPU cannot run a bf16 LSTM (said once, in options())
+        if not bf16_unsupported("cpu"):
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                bf16 = rmse([p.astype(np.float32) for p in predict_takes(a.net, takes, a.mean, a.std,
+                                                                         window=a.params.window_frames)], takes)
         int8 = rmse(predict_takes(q, takes, a.mean, a.std, window=a.params.window_frames), takes)
         print(f"{actor}/{model_dir.name:<16} {','.join(subsets):<12} {fp32:.5f}  {bf16:.5f} ({bf16 - fp32:+.5f})  "
               f"{int8:.5f} ({int8 - fp32:+.5f})")

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dag.escape import csv_line
+
 from .channels import HEAD_POSE
 
 TIME, FRAME, TRACKING = "timestamp", "frame", "tracking"
@@ -23,7 +25,7 @@ def write(path: Path, timestamps: np.ndarray, frames: np.ndarray, tracking: np.n
     n = len(timestamps)
     assert values.shape == (n, len(channel_names)) and head.shape == (n, 6)
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(",".join(cols) + "\n")
+        fh.write(csv_line(cols))  # names with ',', quotes or newlines quoted: the header has as many fields as a row
         block = np.concatenate([head, values], axis=1)
         for i in range(0, n, 4096):
             lines = []

@@ -333,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk-ms", type=float, default=100.0, help="--stream: audio per chunk")
     p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="bf16: the network under bfloat16 autocast (about 1.6x faster on CPUs with AMX or AVX-512 "
-                        "BF16; RMSE within 1e-5 on held-out takes, bench/inference.py)")
+                        "BF16; RMSE within 1e-5 on held-out takes, bench/inference.py; a CPU without AVX-512 runs fp32, saying so)")
     p.set_defaults(func=_plugin("training.infer", "cmd_infer"))
 
     p = sub.add_parser("export", help="export a bilstm_attn checkpoint to ONNX (checked with onnxruntime)")

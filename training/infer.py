@@ -3,19 +3,44 @@
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from capture.rigs import Rig, builtin, mapping
+from dag.escape import csv_line
 from dataset.features import FeatureParams, cepstra, framed_mel_power, mfcc, pad_for_windows, with_deltas
 from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
 from .models.nets import build
+
+
+BF16_CPU_NEEDS = "AVX-512 (avx512bw, avx512vl, avx512dq; native bf16 with avx512_bf16 or amx_bf16)"
+
+
+@lru_cache(maxsize=None)
+def bf16_unsupported(device_type: str = "cpu") -> str | None:
+    """Why bfloat16 autocast cannot run an LSTM on this kind of device, or None when it can (one tiny probe, cached)."""
+    if device_type == "cuda":
+        return None if torch.cuda.is_bf16_supported() else f"{torch.cuda.get_device_name(0)} has no bf16"
+    lstm = torch.nn.LSTM(4, 4, batch_first=True, bidirectional=True)
+    try:
+        with torch.no_grad(), torch.autocast(device_type, dtype=torch.bfloat16):
+            lstm(torch.zeros(1, 2, 4))
+    except RuntimeError:  # oneDNN: "could not create a primitive descriptor for the LSTM forward propagation primitive"
+        cap = torch.backends.cpu.get_cpu_capability() if device_type == "cpu" else device_type
+        return f"this CPU ({cap}) cannot run a bf16 LSTM: oneDNN needs {BF16_CPU_NEEDS}"
+    return None
+
+
+class PrecisionError(ValueError):
+    """A precision this device cannot run."""
 
 
 @dataclass
@@ -34,9 +59,19 @@ class Animator:
         """The network on normalised windows, in this animator's precision, as float32 on the 0-1 scale."""
         with torch.no_grad():
             if self.precision == "bf16":
+                why = bf16_unsupported(x.device.type)
+                if why:
+                    raise PrecisionError(f"precision bf16: {why}")
                 with torch.autocast(x.device.type, dtype=torch.bfloat16):
                     return self.net(x).float()
             return self.net(x)
+
+    def use_precision(self, precision: str, device_type: str = "cpu") -> str | None:
+        """Run in `precision` ("fp32" or "bf16"); bf16 where the device cannot run it falls back to fp32, and the
+        one line saying so is returned (None when the precision is the one asked for)."""
+        why = bf16_unsupported(device_type) if precision == "bf16" else None
+        self.precision = "fp32" if why else precision
+        return f"--precision bf16: {why}; running fp32 instead" if why else None
 
     @classmethod
     def load(cls, path: Path) -> "Animator":
@@ -202,7 +237,7 @@ def write_matrix_csv(path: Path, values: np.ndarray, rig: Rig) -> None:
     """The rig's names as header, one row per 30 FPS frame, on the rig's own scale (the matrix export family)."""
     scaled = values * (rig.scale / 100.0)
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(",".join(rig.channels) + "\n")
+        fh.write(csv_line(rig.channels))
         for row in scaled:
             fh.write(",".join(f"{v:.6g}" for v in row) + "\n")
 
@@ -256,7 +291,9 @@ def cmd_infer(args) -> int:
 
     try:
         animator = Animator.load(Path(args.checkpoint))
-        animator.precision = args.precision
+        note = animator.use_precision(args.precision)
+        if note:
+            print(f"a2f infer: {note}", file=sys.stderr)
         audio = load_audio_44k(Path(args.audio))
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None

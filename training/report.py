@@ -6,12 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from dag.escape import file_part, md, plain_figure, plot_text
 from dataset.loader import TakeArrays
 
 from .evaluate import PAPER_TABLE1, SETS, label, row_order
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
 PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen
+PINNED = "\\*"  # after a take's name in the splits list: an escaped '*', never the start of emphasis
 
 
 def _keys(models: dict) -> list[str]:
@@ -27,13 +29,13 @@ def table(models: dict) -> list[str]:
     """Rows are models, columns Mean then the sets; best per column in bold."""
     cols, keys = _cols(models), _keys(models)
     best = {c: min((models[k][c] for k in keys if c in models[k]), default=None) for c in cols}
-    lines = ["| Algorithm | " + " | ".join("Mean" if c == "mean" else c for c in cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    lines = ["| Algorithm | " + " | ".join("Mean" if c == "mean" else md(c) for c in cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for k in keys:
         cells = []
         for c in cols:
             v = models[k].get(c)
             cells.append("-" if v is None else (f"**{v:.4f}**" if v == best[c] else f"{v:.4f}"))
-        lines.append(f"| {label(k)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {md(label(k))} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -41,7 +43,7 @@ def _gain_lines(models: dict) -> list[str]:
     if "mean_pose" not in models:
         return []
     base = models["mean_pose"]["mean"]
-    return ["", "Below the mean pose: " + ", ".join(f"{label(k)} {100 * (1 - r['mean'] / base):+.1f} %"
+    return ["", "Below the mean pose: " + ", ".join(f"{md(label(k))} {100 * (1 - r['mean'] / base):+.1f} %"
                                                    for k, r in sorted(models.items()) if k != "mean_pose") + "."]
 
 
@@ -51,12 +53,12 @@ def per_channel_lines(report: dict, subset: str) -> list[str]:
     if not keys:
         return []
     chans = list(report["per_channel"][keys[0]][subset])
-    lines = [f"### {subset}: channels that move on the test takes", "",
-             "| Channel | " + " | ".join(label(k) for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    lines = [f"### {md(subset)}: channels that move on the test takes", "",
+             "| Channel | " + " | ".join(md(label(k)) for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
     for ch in chans:
         row = [report["per_channel"][k][subset].get(ch) for k in keys]
         best = min(v for v in row if v is not None)
-        lines.append(f"| {ch} | " + " | ".join(f"**{v:.4f}**" if v == best else f"{v:.4f}" for v in row) + " |")
+        lines.append(f"| {md(ch)} | " + " | ".join(f"**{v:.4f}**" if v == best else f"{v:.4f}" for v in row) + " |")
     return lines + [""]
 
 
@@ -73,15 +75,15 @@ def markdown(report: dict) -> str:
         for subset in sorted({s for r in report["real"].values() for s in r if s != "mean"}):
             lines += per_channel_lines(report, subset)
     for subset, scores in (report.get("external") or {}).items():
-        lines += ["", f"## {subset}: takes never trained on (e.g. a real capture), lower-face channels shared with each model's rig", "",
+        lines += ["", f"## {md(subset)}: takes never trained on (e.g. a real capture), lower-face channels shared with each model's rig", "",
                   "| Model | RMSE |", "|---|---|"]
-        lines += [f"| {k} | {v:.4f} |" for k, v in sorted(scores.items(), key=lambda kv: kv[1])]
+        lines += [f"| {md(k)} | {v:.4f} |" for k, v in sorted(scores.items(), key=lambda kv: kv[1])]
     lines += ["", "## Splits (by take; pinned with add-take --split, otherwise drawn once and recorded in the shards' manifest)", ""]
     for subset, roles in sorted((report.get("splits") or {}).items()):
-        parts = [f"{role} {', '.join(t.split('/', 1)[1] + ('*' if t in report.get('pinned', []) else '') for t in roles[role])}"
+        parts = [f"{role} {', '.join(md(t.split('/', 1)[1]) + (PINNED if t in report.get('pinned', []) else '') for t in roles[role])}"
                  for role in ("train", "validation", "test") if role in roles]
-        lines.append(f"- {subset}: " + "; ".join(parts))
-    lines += ["", "\\* pinned", "", "## The paper's Table 1 (their data; for reference, not comparable)", "",
+        lines.append(f"- {md(subset)}: " + "; ".join(parts))
+    lines += ["", f"{PINNED} pinned", "", "## The paper's Table 1 (their data; for reference, not comparable)", "",
               "| Algorithm | Mean | F1 | F2 | F3 | F4 | M1 | M2 |", "|---|---|---|---|---|---|---|---|"]
     for k, row in PAPER_TABLE1.items():
         name = "LSTM" if k == "lstm" else label(k)
@@ -98,11 +100,12 @@ def _bars(res: dict, path: Path, title: str) -> Path:
     width = 0.8 / max(len(keys), 1)
     for i, k in enumerate(keys):
         xs = [j + i * width for j, c in enumerate(cols) if c in res[k]]
-        ax.bar(xs, [res[k][c] for c in cols if c in res[k]], width, label=label(k))
-    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(cols))], ["Mean" if c == "mean" else c for c in cols])
+        ax.bar(xs, [res[k][c] for c in cols if c in res[k]], width, label=plot_text(label(k)))
+    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(cols))], ["Mean" if c == "mean" else plot_text(c) for c in cols])
     ax.set_ylabel("RMSE (0-1)")
     ax.set_title(title)
     ax.legend(fontsize=8)
+    plain_figure(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -124,14 +127,15 @@ def _curves(subset: str, info: dict, path: Path) -> Path:
     n = min(len(take.valid), int(PLOTTED_SECONDS * 30))
     t = np.arange(n) / 30
     for ax, j in zip(axes[:, 0], chans):
-        ax.set_ylabel(info["rig"].channels[j], fontsize=8)
+        ax.set_ylabel(plot_text(info["rig"].channels[j]), fontsize=8)
         ax.plot(t, take.targets[:n, j] / 100, color="black", lw=1.5, label="truth")
         for k, p in info["preds"].items():
-            ax.plot(t, p[:n, j], lw=0.9, label=label(k))
+            ax.plot(t, p[:n, j], lw=0.9, label=plot_text(label(k)))
     axes[0, 0].legend(fontsize=7, ncol=5)
-    axes[0, 0].set_title(f"{take.take} (held out, first {t[-1] + 1 / 30:.0f} s): truth and each model, "
+    axes[0, 0].set_title(f"{plot_text(take.take)} (held out, first {t[-1] + 1 / 30:.0f} s): truth and each model, "
                          f"the {len(chans)} most active mouth channels")
     axes[-1, 0].set_xlabel("s")
+    plain_figure(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -152,8 +156,9 @@ def _loss_curves(models: Path, out: Path) -> list[Path]:
         ax2 = ax.twinx()
         ax2.plot(range(1, len(hist["val"]) + 1), hist["val"], color="C1", label="validation RMSE")
         ax.set_xlabel("epoch")
-        ax.set_title(f"{best.parent.parent.name}/{best.parent.name}")
+        ax.set_title(plot_text(f"{best.parent.parent.name}/{best.parent.name}"))
         fig.legend(fontsize=8)
+        plain_figure(fig)
         fig.tight_layout()
         path = out / "curves" / f"{best.parent.parent.name}_{best.parent.name}.png"
         fig.savefig(path, dpi=100)
@@ -173,7 +178,7 @@ def plots(report: dict, kept: dict, models: Path, out: Path) -> list[Path]:
     if report.get("real"):
         written.append(_bars(report["real"], out / "rmse_real.png", "Held-out RMSE per set (real speech)"))
     for subset, info in kept.items():
-        written.append(_curves(subset, info, out / f"curves_{subset}.png"))
+        written.append(_curves(subset, info, out / f"curves_{file_part(subset)}.png"))
     return written + _loss_curves(models, out)
 
 

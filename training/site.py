@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import base64
-import html
 import io
 from pathlib import Path
 from typing import Any
+
+from dag.escape import html_text as _e  # every user string on the page goes through it
 
 from .evaluate import PAPER_TABLE1, SETS, label, row_order
 
@@ -38,10 +39,6 @@ document.querySelectorAll('table.sortable').forEach(function(t){
 """
 GATE_CELLS = {"min_offset_z": "z", "max_offset_s": "offset", "max_masked_fraction": "masked",
               "max_dropped_fraction": "dropped", "max_drift_ppm": "drift"}
-
-
-def _e(text: Any) -> str:
-    return html.escape(str(text), quote=True)
 
 
 def _img(data: bytes, alt: str, mime: str = "image/png") -> str:
@@ -90,6 +87,12 @@ def _cell(value: Any, fmt: str, gate: str | None, failed: dict[str, dict]) -> st
     return f'<td class="{cls}" title="{_e(f["reason"])}" data-v="{_e(value if value is not None else "")}">{_e(text or "missing")}</td>'
 
 
+def _why(failure: dict, verdict: dict) -> str:
+    """A failed gate's reason, and for an accepted one the reason given to `a2f qa accept`."""
+    acc = verdict.get("accepted") or {}
+    return f"{failure['reason']}; accepted: {acc['reason']}" if failure["accepted"] and acc.get("reason") else failure["reason"]
+
+
 def qa_table(verdicts: dict, splits: dict[str, str]) -> str:
     """Every take's QA measures, failed gates highlighted (reason on hover), sortable by any column."""
     head = ("<tr><th>take</th><th>split</th><th>s</th><th>masked %</th><th>dropped %</th><th>offset ms</th><th>z</th>"
@@ -97,7 +100,7 @@ def qa_table(verdicts: dict, splits: dict[str, str]) -> str:
     body = []
     for take in sorted(verdicts):
         v = verdicts[take]
-        m, failed = v["measures"], {f["gate"]: f for f in v["failed"]}
+        m, failed = v["measures"], {f["gate"]: {**f, "reason": _why(f, v)} for f in v["failed"]}
         held = [f["reason"] for f in v["failed"] if not f["accepted"]]
         verdict = "held back: " + "; ".join(held) if held else ("pass (accepted)" if failed else "pass")
         offset = None if m["offset_s"] is None else 1000 * m["offset_s"]

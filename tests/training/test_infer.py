@@ -112,13 +112,26 @@ def test_livelink_header_is_the_apps_own(checkpoint, shared, tmp_path):
     assert len(row) == len(ours.split(b",")) and row[1] == "61"
 
 
-def test_bf16_precision_stays_close_to_fp32(checkpoint, speech, tmp_path):
+def test_bf16_precision_stays_close_to_fp32_or_falls_back_in_one_line(checkpoint, speech, tmp_path):
+    """Where this CPU runs a bf16 LSTM, bf16 stays close to fp32; where it cannot (AVX2 only), fp32 is run and one line says so."""
+    import torch
+
+    from training.infer import bf16_unsupported
+
+    why = bf16_unsupported("cpu")
+    if torch.backends.mkldnn.is_available():  # the probe agrees with oneDNN's own check of the CPU
+        assert (why is None) == torch.ops.mkldnn._is_mkldnn_bf16_supported()
     animator = Animator.load(checkpoint)
     audio = load_audio_44k(speech)
     fp32 = infer_offline(animator, audio)
-    animator.precision = "bf16"
+    note = animator.use_precision("bf16")
     bf16 = infer_offline(animator, audio)
-    assert bf16.dtype == np.float32 and np.abs(bf16 - fp32).max() < 1.0  # 0-100 units
     out = tmp_path / "anim.csv"
     proc = a2f(tmp_path, "infer", str(speech), "--checkpoint", str(checkpoint), "-o", str(out), "--precision", "bf16")
-    assert proc.returncode == 0 and out.is_file(), proc.stderr
+    assert proc.returncode == 0 and out.is_file() and "Traceback" not in proc.stderr, proc.stderr
+    if why is None:
+        assert note is None and animator.precision == "bf16" and proc.stderr.strip() == ""
+        assert bf16.dtype == np.float32 and np.abs(bf16 - fp32).max() < 1.0  # 0-100 units
+    else:
+        assert animator.precision == "fp32" and np.array_equal(bf16, fp32)
+        assert len(proc.stderr.strip().splitlines()) == 1 and "running fp32 instead" in proc.stderr and "AVX-512" in proc.stderr
