@@ -51,6 +51,12 @@ class LockedError(UserError):
     code = 3
 
 
+class ExecutorLost(UserError):
+    """The executor's cluster went away mid-run: running items are stopped, finished ones kept."""
+
+    code = 1
+
+
 class StageFailed(UserError):
     """One or more stages failed while running."""
 

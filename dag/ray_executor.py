@@ -4,14 +4,18 @@ The driver (`a2f run`) keeps the workspace mutex and is the only writer of pipel
 `worker.execute` on some node, writing into the item's temporary outs on the shared filesystem, and returns
 its Outcome; the driver renames and hashes. Progress events come back through a Ray queue. A task lost with
 its worker or node (a system failure) is resubmitted up to `RETRIES` times and counted; a stage's own failure
-is an Outcome, never retried. The workspace must be at the same path on every node (a shared POSIX filesystem
+is an Outcome, never retried. A head that stops answering (its GCS port refuses or times out) for `LOST_AFTER`
+seconds, or a collector thread that fails, marks the executor `lost`: the runner then stops in one line, well
+before Ray's own 60 s reconnect limit would end the process. The workspace must be at the same path on every node (a shared POSIX filesystem
 with atomic rename within a folder: local disk for one machine, NFSv4, CephFS, Lustre, GPFS).
 """
 
 from __future__ import annotations
 
 import os
+import socket
 import threading
+import time
 from concurrent.futures import Future
 from typing import Any, Callable
 
@@ -19,6 +23,28 @@ from .executor import THREADS, Executor, ProgressFn
 from .worker import Outcome, Task
 
 RETRIES = 3
+LOST_AFTER = 10.0  # seconds the head's GCS may be unreachable before the run gives the cluster up
+PROBE_EVERY = 1.0
+
+
+def _reachable(address: str, timeout: float = 2.0) -> bool:
+    """Whether a TCP connection to `host:port` opens (the head's GCS answers)."""
+    host, _, port = address.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+def _gcs_address(ray, address: str | None) -> str | None:
+    """The head's GCS `host:port` to probe: the address given, else the one of the cluster started here."""
+    if address and address != "auto" and not address.startswith("ray://"):
+        return address
+    try:
+        return ray.get_runtime_context().gcs_address
+    except Exception:  # noqa: BLE001 - an older Ray or a client-mode connection: no probe
+        return None
 
 
 def _run_remote(task: Task, queue) -> Outcome:
@@ -75,7 +101,10 @@ class RayExecutor(Executor):
         self._stop = threading.Event()
         self.retried: dict[str, int] = {}
         self._on_progress = on_progress
-        self._threads = [threading.Thread(target=self._listen, daemon=True), threading.Thread(target=self._collect, daemon=True)]
+        self.lost: str | None = None
+        self._gcs = _gcs_address(ray, address)
+        self._threads = [threading.Thread(target=self._listen, daemon=True), threading.Thread(target=self._collect, daemon=True),
+                         threading.Thread(target=self._watch, daemon=True)]
         for t in self._threads:
             t.start()
 
@@ -112,7 +141,31 @@ class RayExecutor(Executor):
         with self._lock:
             self._refs[ref] = (task, future)
 
+    def _lose(self, why: str) -> None:
+        """Give the cluster up: the runner sees `lost` and stops; no further Ray call is made."""
+        if self.lost is None:
+            self.lost = why
+        self._stop.set()
+
+    def _watch(self) -> None:
+        """Probe the head every second; unreachable for LOST_AFTER seconds, the cluster is lost."""
+        down_since = None
+        while self._gcs and not self._stop.wait(PROBE_EVERY):
+            if _reachable(self._gcs):
+                down_since = None
+            elif down_since is None:
+                down_since = time.monotonic()
+            elif time.monotonic() - down_since >= LOST_AFTER:
+                self._lose(f"lost the Ray cluster: its head at {self._gcs} has not answered for {LOST_AFTER:g} s")
+
     def _collect(self) -> None:
+        try:
+            self._collect_loop()
+        except Exception as exc:  # noqa: BLE001 - any failure here would leave the runner waiting forever
+            self._lose(f"lost the Ray cluster: collecting results failed ({type(exc).__name__}: "
+                       f"{str(exc).splitlines()[0][:200] if str(exc) else ''})")
+
+    def _collect_loop(self) -> None:
         ray = self._ray
         while not self._stop.is_set():
             with self._lock:
@@ -132,6 +185,9 @@ class RayExecutor(Executor):
             future.set_result(ray.get(ref))
         except (ray.exceptions.TaskCancelledError, ray.exceptions.RayTaskError) as exc:
             future.set_result(Outcome(task.item_id, False, f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"))
+        except ray.exceptions.LocalRayletDiedError:  # this machine's raylet is gone: nothing more can be sent
+            future.set_result(Outcome(task.item_id, False, "lost with the Ray cluster (this machine's raylet died)"))
+            self._lose("lost the Ray cluster: the raylet on this machine died")
         except ray.exceptions.RayError as exc:  # the worker or its node was lost: a system failure, retried
             if task.attempt > RETRIES:
                 future.set_result(Outcome(task.item_id, False, f"lost {task.attempt} times on the cluster "
@@ -153,6 +209,9 @@ class RayExecutor(Executor):
 
     def shutdown(self, cancel: bool = False) -> None:
         """Stop collecting; with `cancel`, cancel every outstanding task (force-killing its worker)."""
+        if self.lost is not None:  # a Ray call now could wait on the dead head until Ray ends the process
+            self._stop.set()
+            return
         if cancel:
             with self._lock:
                 refs = list(self._refs)

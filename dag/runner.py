@@ -18,7 +18,7 @@ from . import graph as G
 from . import params as P
 from . import spec
 from .codever import code_hash
-from .errors import SpecError, StageFailed, UserError
+from .errors import ExecutorLost, SpecError, StageFailed, UserError
 from .failures import Failures
 from .hashing import HashCache, PathHash
 from .lockfile import Lockfile
@@ -464,6 +464,8 @@ class Run:
             if not self.inflight:
                 continue
             done, _ = wait(list(self.inflight), timeout=0.5, return_when=FIRST_COMPLETED)
+            if getattr(self.executor, "lost", None):
+                raise ExecutorLost(self.executor.lost)
             for fut in done:
                 verdict, started = self.inflight.pop(fut)
                 outcome = fut.result()
@@ -521,6 +523,10 @@ def run(root: Path, opts: Options, console: Console) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         n = job.abort()
         raise UserError(f"interrupted ({exc or 'SIGINT'}): stopped {n} running item(s); previous outputs and lock kept", code=130) from None
+    except ExecutorLost as exc:
+        n = job.abort()
+        raise ExecutorLost(f"{exc}: stopped {n} running item(s); finished items and the lock kept, previous outputs "
+                           "of the others put back; run again when the cluster is back (or with --executor local)") from None
     finally:
         signal.signal(signal.SIGINT, old_int)
         signal.signal(signal.SIGTERM, old_term)

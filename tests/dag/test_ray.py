@@ -146,3 +146,63 @@ def test_ctrl_c_cancels_the_tasks_in_flight(cluster, tmp_path):
     assert proc.returncode == 130 and "interrupted" in err
     time.sleep(9)  # past the items' own end: a task still running would write its end event now
     assert not any("end" in e for e in _events(ws)) and not (ws / "out").exists()
+
+
+HOLD = '''
+import json, os, time
+
+def hold(params, ctx):
+    with open(ctx.root / "events.jsonl", "a") as fh:
+        fh.write(json.dumps({"item": ctx.item, "node": "", "start": time.time()}) + "\\n")
+    deadline = time.time() + 120
+    while ctx.item != "a" and (ctx.root / "hold").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    ctx.outs[0].write_text(ctx.item)
+'''
+
+
+def test_a_lost_head_ends_the_run_in_one_line_and_the_next_run_finishes(tmp_path):
+    """The head's GCS killed mid-run: one a2f line well before Ray's own 60 s limit, the finished item kept in the
+    lock, and the next run (locally) runs only what was stopped."""
+    pytest.importorskip("ray", reason="ray is not installed (pip install -e .[ray])")
+    from ray.cluster_utils import Cluster
+
+    from dag.ray_executor import LOST_AFTER
+
+    c = Cluster(initialize_head=True, head_node_args={**NODE, "num_cpus": 2, "include_dashboard": False})
+    try:
+        ws = tmp_path / "ws"
+        ws.mkdir()
+        (ws / "steps.py").write_text(HOLD)
+        (ws / "hold").write_text("")
+        (ws / "pipelines.yaml").write_text(textwrap.dedent('''
+        stages:
+          hold:
+            call: steps:hold
+            foreach: [a, b, c]
+            outs: ["out/${item}.txt"]
+        '''))
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        proc = subprocess.Popen([sys.executable, "-m", "dag.cli", "-C", str(ws), "run", "--executor", "ray", "--address",
+                                 c.address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 90
+        while not ((ws / "out" / "a.txt").exists() and {e["item"] for e in _events(ws)} >= {"a", "b"}):
+            assert time.monotonic() < deadline and proc.poll() is None, "the items never started"
+            time.sleep(0.1)
+        time.sleep(1.0)  # a's result reaches the driver and its lock line
+        killed = time.monotonic()
+        c.head_node.kill_gcs_server()
+        _, err = proc.communicate(timeout=120)
+        took = time.monotonic() - killed
+    finally:
+        c.shutdown()
+    last = err.strip().splitlines()[-1]
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert last.startswith("a2f: error: lost the Ray cluster") and "lock kept" in last, last
+    assert took < LOST_AFTER + 30, took  # Ray alone ended the process after 61 s with its own message
+    (ws / "hold").unlink()
+    again = a2f(ws, "run", "--executor", "local", timeout=120)
+    assert again.returncode == 0, again.stderr
+    starts = [e["item"] for e in _events(ws) if "start" in e]
+    assert starts.count("a") == 1  # kept: not run again
+    assert sorted(p.read_text() for p in (ws / "out").iterdir()) == ["a", "b", "c"]
