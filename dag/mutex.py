@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from .errors import LockedError
+from .errors import LockedError, UserError
 
 
 class WorkspaceMutex:
@@ -80,7 +80,7 @@ class RecordsLock:
     def __enter__(self) -> "RecordsLock":
         state = self.path.parent
         if state.is_symlink():
-            raise LockedError(f"{state}: a link; a2f keeps its state in a real folder of the workspace")
+            raise UserError(f"{state}: a link; a2f keeps its state in a real folder of the workspace", code=2)
         state.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
         deadline = time.monotonic() + self.wait_s

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,7 @@ def _read_audio(audio: Path):
 
 @dataclass
 class _Checked:
-    """An export and its audio checked against the catalog as it was read."""
+    """An export and its audio checked against the catalog as it is."""
 
     rig: Rig
     decl: K.SubsetDecl
@@ -108,15 +109,12 @@ class _Checked:
     info: object
 
 
-def _check(spec: TakeSpec, cat: K.Catalog, before: _Checked | None = None) -> _Checked:
-    """Check the export, its rig and the audio against `cat`; the parse of `before` is reused when its rig holds."""
+def _check(spec: TakeSpec, cat: K.Catalog) -> _Checked:
+    """Check the export, its rig and the audio against `cat`."""
     rig = _choose_rig(spec, cat)
     declared = R.check_subset(cat, spec.subset, rig, spec.actor)
-    if before is not None and before.rig == rig:
-        table, report, info = before.table, before.report, before.info
-    else:
-        table, report = read_export(spec.solver, rig=rig, fps=spec.fps, names_path=spec.channel_names, audio=spec.audio)
-        info = _read_audio(spec.audio)
+    table, report = read_export(spec.solver, rig=rig, fps=spec.fps, names_path=spec.channel_names, audio=spec.audio)
+    info = _read_audio(spec.audio)
     region = _region(spec, rig, report, declared)
     R.check_channels(spec.solver, spec.subset, rig, region, report.channels_present)
     decl = K.SubsetDecl(declared.actor if declared else (spec.actor or spec.subset), rig.name, region)
@@ -133,48 +131,77 @@ def add_take(workspace: Path, spec: TakeSpec) -> Path:
     final = workspace / "raw" / spec.subset / take
     if final.exists():
         raise ValueError(f"{final}: a take of that name exists (choose another --take)")
-    checked = _check(spec, K.load(workspace))  # the long part, outside the lock
+    limit = ImportOptions().max_bytes
+    if spec.solver.stat().st_size > limit:  # bounded before it is copied
+        raise ImportError_(f"{spec.solver}: more than import.max_bytes ({limit / 1e9:.1f} GB)")
     with RecordsLock(workspace, f"a2f add-take {spec.subset}/{take}"):
-        cat = K.load(workspace)  # as it is now: another command may have registered the subset meanwhile
-        checked = _check(spec, cat, checked)
-        _place(final, spec, cat, checked)
+        _place(final, spec, workspace)
     return final
 
 
-def _place(final: Path, spec: TakeSpec, cat: K.Catalog, checked: _Checked) -> None:
-    """The take folder built aside, the catalog written, then the folder placed in one rename (never over another
-    take); a failure at any step leaves the catalog and raw/ as they were."""
-    undo = None
+def _place(final: Path, spec: TakeSpec, workspace: Path) -> None:
+    """The take folder built aside from copies of the user's files (what is checked is what is kept), the catalog
+    written, then the folder placed in one rename, never over another take; a failure at any step leaves the
+    catalog and raw/ as they were."""
+    undo, new_subset = None, not final.parent.exists()
     try:
         with durable.placing_once(final, theirs_ok=False) as tmp:
-            _write_take(tmp, final.name, spec, checked)
+            kept = _copy_in(spec, tmp)
+            cat = K.load(workspace)  # as it is now, under the lock
+            try:
+                checked = _check(kept, cat)
+            except (ImportError_, AudioError, RigError) as exc:
+                raise _as_given(exc, spec, kept, final) from None
+            _write_take(tmp, final.name, spec, kept, checked)
             if checked.registers:  # first: a crash before the rename leaves a declaration, never an unknown take
                 undo = K.register(cat, spec.subset, checked.decl, checked.rig)
     except BaseException as exc:
         if undo is not None:
             undo()
+        if new_subset:
+            with contextlib.suppress(OSError):
+                final.parent.rmdir()  # only when still empty
         if isinstance(exc, FileExistsError):
             raise ValueError(f"{final}: a take of that name exists (choose another --take)") from None
         raise
 
 
-def _write_take(tmp: Path, take_id: str, spec: TakeSpec, checked: _Checked) -> None:
+def _copy_in(spec: TakeSpec, tmp: Path) -> TakeSpec:
+    """The export, the audio and the channel names copied into the new take folder; the spec naming the copies."""
+    suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
+    solver, audio = tmp / f"solver{suffix}", tmp / ("audio" + (spec.audio.suffix.lower() or ".wav"))
+    shutil.copyfile(spec.solver, solver)
+    shutil.copyfile(spec.audio, audio)
+    names = None
+    if spec.channel_names is not None:
+        names = tmp / NAMES_FILE
+        np.save(names, np.array(read_names(spec.channel_names)))
+    return replace(spec, solver=solver, audio=audio, channel_names=names)
+
+
+def _as_given(exc: Exception, spec: TakeSpec, kept: TakeSpec, final: Path) -> Exception:
+    """`exc` with the copies' paths named as the user gave them."""
+    text = str(exc)
+    for copy, given in ((kept.solver, spec.solver), (kept.audio, spec.audio), (kept.channel_names, spec.channel_names)):
+        if copy is not None:
+            text = text.replace(str(copy), str(given))
+    return type(exc)(text.replace(str(kept.solver.parent), str(final)))
+
+
+def _write_take(tmp: Path, take_id: str, spec: TakeSpec, kept: TakeSpec, checked: _Checked) -> None:
+    """The rest of the take folder beside the copies: the names of a matrix export, rig.json, session.json."""
     rig, decl, table, report, info = checked.rig, checked.decl, checked.table, checked.report, checked.info
     times = table.column("time").to_numpy()
-    suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
-    shutil.copyfile(spec.solver, tmp / f"solver{suffix}")
-    if spec.channel_names is not None or suffix in MATRIX_SUFFIXES:
-        np.save(tmp / NAMES_FILE, np.array(read_names(spec.channel_names) if spec.channel_names else rig.channels))
+    if kept.channel_names is None and kept.solver.suffix in MATRIX_SUFFIXES:
+        np.save(tmp / NAMES_FILE, np.array(rig.channels))
     if rig.name not in BUILTIN:
         write_rig(tmp, rig)
-    audio_name = "audio" + (spec.audio.suffix.lower() or ".wav")
-    shutil.copyfile(spec.audio, tmp / audio_name)
     fps = float(spec.fps or report.fps_estimate or 30.0)
     session = Session(
         take_id=take_id, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
-        rig=rig.name, split=spec.split, fps=fps, solver=f"solver{suffix}",
+        rig=rig.name, split=spec.split, fps=fps, solver=kept.solver.name,
         camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name},
-        audio=AudioInfo(audio_name, int(info.samplerate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
+        audio=AudioInfo(kept.audio.name, int(info.samplerate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
                         locked=report.format == "matrix"),
         capture_start=float(times[0]), capture_end=float(times[-1]),
         counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",
