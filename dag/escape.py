@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import html
 import io
-import re
 import urllib.parse
 from collections.abc import Iterable
 from typing import Any
@@ -18,7 +17,6 @@ from typing import Any
 from dag.errors import printable
 
 MD_SPECIAL = set("\\`*_[]<>|~&$#!")  # ASCII punctuation that starts Markdown (GFM, math) markup; all escapable with '\'
-_MD_CELL = re.compile(r"((?:[^|\\]|\\.)*)\|")
 
 
 def visible(text: Any) -> str:
@@ -29,17 +27,6 @@ def visible(text: Any) -> str:
 def md(text: Any) -> str:
     """Markdown inline text or table cell: visible, every markup character backslash-escaped."""
     return "".join("\\" + c if c in MD_SPECIAL else c for c in visible(text))
-
-
-def md_cells(line: str) -> list[str]:
-    """The cells of one Markdown table row written with `md`, unescaped (the reader of what `md` writes)."""
-    body = line.strip()
-    if not (body.startswith("|") and body.endswith("|")):
-        raise ValueError(f"not a table row: {printable(line[:60])}")
-    cells = _MD_CELL.findall(body[1:])
-    if "".join(c + "|" for c in cells) != body[1:]:
-        raise ValueError(f"unescaped text after the last '|': {printable(line[:60])}")
-    return [re.sub(r"\\(.)", r"\1", c.strip()) for c in cells]
 
 
 def html_text(text: Any) -> str:
