@@ -7,6 +7,7 @@ before anything is constructed: each alias counts the full size of what it stand
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import yaml
@@ -102,6 +103,8 @@ def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES)
     chunks: list[bytes] = []
     total = 0
     with open(path, "rb") as fh:
+        if os.fstat(fh.fileno()).st_size > max_bytes:  # refused from its size, before any byte is read
+            raise InputError(f"{source}: larger than {max_bytes >> 20} MiB")
         while total <= max_bytes and (chunk := fh.read(min(1 << 20, max_bytes + 1 - total))):
             chunks.append(chunk)
             total += len(chunk)

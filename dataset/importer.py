@@ -104,8 +104,12 @@ def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
 def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportError_:
     """Find the line behind a pyarrow parse error with a slow pass, for an exact one-line message."""
     with open(path, newline="", encoding="utf-8", errors="replace") as fh:
-        next(fh, None)
-        for line, raw in enumerate(fh, 2):  # physical lines, as the fast reader sees them (no newlines in values)
+        fh.readline(_SNIFF + 1)  # the header, under _SNIFF bytes (sniff checked it)
+        line = 1
+        while raw := fh.readline(_SNIFF + 1):  # physical lines, as the fast reader sees them (no newlines in values)
+            line += 1
+            if len(raw) > _SNIFF:  # read no further: a row of an export is a few kB
+                return ImportError_(f"{path}: line {line} is longer than {_SNIFF} characters: not a row of an export")
             row = next(csv.reader([raw.rstrip("\r\n")]), [])
             if len(row) != ncols:
                 what = "truncated row" if len(row) < ncols else "too many fields"

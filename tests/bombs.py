@@ -25,9 +25,11 @@ def npy_header(shape: tuple[int, ...], dtype: str = "<f8") -> bytes:
     return buf.getvalue()
 
 
-def npz_bomb(path: Path, frames: int, channels: int, names: list[str] | None = None) -> Path:
-    """A `.npz` whose 'values' is `frames` x `channels` float64 zeros, truly there, deflated (about 1000:1)."""
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+def npz_bomb(path: Path, frames: int, channels: int, names: list[str] | None = None,
+             compression: int = zipfile.ZIP_DEFLATED) -> Path:
+    """A `.npz` whose 'values' is `frames` x `channels` float64 zeros, truly there: deflated (fast, about 230:1)
+    or, with ZIP_BZIP2, about 10^6:1 (slower to make: 7 s per GB)."""
+    with zipfile.ZipFile(path, "w", compression=compression, compresslevel=1 if compression == zipfile.ZIP_DEFLATED else 9) as z:
         if names is not None:
             import io
 

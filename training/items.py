@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
+
+from capture.records import read_json
 
 _MODEL = re.compile(r"^(?P<model>mean_pose|hmm|lstm|bilstm_attn)(?:_(?P<hidden>\d+))?$")
 _ACTOR = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -54,7 +55,7 @@ def actors(root: Path) -> list[str]:
         if any(p.startswith(".") for p in path.relative_to(root).parts):
             continue
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc = read_json(path)  # bounded: a session.json of hundreds of MB is skipped, never read whole
             actor, split = str(doc["actor_id"]), doc.get("split")
         except (OSError, ValueError, KeyError, TypeError):
             continue  # the import stage reports unreadable records

@@ -89,6 +89,15 @@ def test_csv_with_thousands_of_columns_is_refused_at_line_1(studio, tmp_path):
     assert "line 1: 5004 columns" in _refused(ws, result, csv)
 
 
+def test_csv_row_of_megabytes_is_refused_without_reading_it_whole(studio, tmp_path):
+    ws, good, baseline = studio
+    csv = tmp_path / "line.csv"
+    csv.write_text("timestamp,frame,tracking,jaw_drop\n0.0,0,1," + "1" * (4 << 20) + "\n")  # over pyarrow's 1 MB block
+    result = _add(ws, csv, good / "audio.wav", "line", "--rig", "toy6")
+    assert "line 2 is longer than 65536 characters" in _refused(ws, result, csv)
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
 def test_run_refuses_a_take_whose_audio_was_swapped_for_a_long_one(studio, tmp_path):
     ws, good, baseline = studio
     take = ws / "raw" / "ST1" / "swapped"
@@ -102,3 +111,32 @@ def test_run_refuses_a_take_whose_audio_was_swapped_for_a_long_one(studio, tmp_p
     assert result["rc"] == 1 and not result["traceback"], result["lines"]
     assert any("solver.npy" in ln and "audio.wav" in ln and "300.0 s" in ln for ln in result["lines"]), result["lines"]
     assert result["peak_kb"] < baseline + SLACK_KB
+
+
+def _status_peak(ws):
+    result = B.measure(B.a2f_args(ws, "status"), address_space=CAP, env=ENV)
+    assert not result["traceback"], result["lines"]
+    return result
+
+
+def test_status_refuses_an_oversized_params_yaml_from_its_size(studio, tmp_path):
+    ws, _, _ = studio
+    baseline = _status_peak(ws)["peak_kb"]
+    copy = tmp_path / "ws"
+    shutil.copytree(ws, copy)
+    with open(copy / "params.yaml", "a", encoding="utf-8") as fh:
+        fh.write("\nfiller: '" + "x" * (80 << 20) + "'\n")
+    result = _status_peak(copy)
+    assert result["rc"] == 2 and result["lines"] == ["a2f: error: params.yaml: larger than 64 MiB"]
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
+def test_status_does_not_read_an_oversized_session_json_whole(studio, tmp_path):
+    ws, _, _ = studio
+    baseline = _status_peak(ws)["peak_kb"]
+    copy = tmp_path / "ws"
+    shutil.copytree(ws, copy)
+    (copy / "raw" / "ST1" / "good" / "session.json").write_text('{"actor_id": "anna", "script": "' + "x" * (100 << 20) + '"}')
+    result = _status_peak(copy)
+    assert result["rc"] == 0 and result["peak_kb"] < baseline + SLACK_KB
+
