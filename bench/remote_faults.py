@@ -91,6 +91,7 @@ class Campaign:
         assert self.push(self.ws[0])[0] == 0 and self.check() == ("ok", self.current), "the first push failed"
 
     def cli(self, cwd: Path, *args: str, ws: Path | None) -> subprocess.CompletedProcess:
+        """`a2f ARGS` (in workspace `ws` when given) as a real process; CalledProcessError when it fails."""
         head = ["-C", str(ws)] if ws else []
         return subprocess.run([sys.executable, "-m", "dag.cli", *head, *args], cwd=cwd, capture_output=True, text=True,
                               timeout=300, env=dict(os.environ, PYTHONPATH=str(REPO)), check=True)
@@ -271,6 +272,7 @@ def summarize(results: list[dict], wall: float, parts: int) -> dict:
 
 
 def main() -> int:
+    """Run the campaign, write its JSON, print the summary line; exit 1 unless every figure is 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="9 trials (the tests' short version)")
     ap.add_argument("--endpoint", help="an S3 server to use (host:port); default: start weed mini")
