@@ -159,6 +159,9 @@ def builtin(name: str) -> Rig:
     raise RigError(f"rig '{name}' is not built in ({', '.join(BUILTIN)}); declare it with --channel-names or in params.yaml catalog.rigs")
 
 
+MAX_NAMES_BYTES = 1 << 20  # a channel names file (thousands of names fit in a few kB)
+
+
 def read_names(path: Path) -> list[str]:
     """Channel names from a names `.npy`, a JSON list, a text file (one per line) or a CSV header."""
     import numpy as np
@@ -166,6 +169,10 @@ def read_names(path: Path) -> list[str]:
     if not path.is_file():
         raise RigError(f"{path}: no such channel file")
     suffix = path.suffix.lower()
+    if suffix in (".csv", ".tsv"):  # the header of a CSV (an export, perhaps): only its first line is read
+        return _header_names(path, "\t" if suffix == ".tsv" else ",")
+    if path.stat().st_size > MAX_NAMES_BYTES:  # refused from its size, before it is read
+        raise RigError(f"{path}: larger than {MAX_NAMES_BYTES >> 20} MiB: not a list of channel names")
     if suffix == ".npy":
         try:
             import warnings
@@ -195,9 +202,23 @@ def read_names(path: Path) -> list[str]:
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if not lines:
         raise RigError(f"{path}: no channel names")
-    if suffix in (".csv", ".tsv") or len(lines) == 1:
-        return next(csv.reader([lines[0]], delimiter="\t" if suffix == ".tsv" else ","))
+    if len(lines) == 1:
+        return next(csv.reader([lines[0]]))
     return [ln.strip() for ln in lines]
+
+
+def _header_names(path: Path, delimiter: str) -> list[str]:
+    """The names in a CSV's first non-empty line, read line by line up to MAX_NAMES_BYTES."""
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        try:
+            while line := fh.readline(MAX_NAMES_BYTES + 1):
+                if len(line) > MAX_NAMES_BYTES:
+                    raise RigError(f"{path}: its header line is longer than {MAX_NAMES_BYTES >> 20} MiB")
+                if line.strip():
+                    return next(csv.reader([line.rstrip("\r\n")], delimiter=delimiter))
+        except UnicodeDecodeError:
+            raise RigError(f"{path}: not UTF-8 text") from None
+    raise RigError(f"{path}: no channel names")
 
 
 def mapping(src: Rig, dst: Rig) -> list[tuple[int, int]]:

@@ -17,6 +17,7 @@ from .audio import read_mono, write_pcm16
 from .schema import IMPORTED, aligned_schema, check, fixed_list, matrix, rig_of
 
 AUDIO_CLOCK = "audio_clock.csv"
+MIN_CLOCK_BLOCK = 32  # samples per audio callback block, at least: bounds the stamps read from audio_clock.csv
 
 
 @dataclass
@@ -79,7 +80,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
     a0_reported = float(session.audio.first_sample_time)
     clock_file = raw / AUDIO_CLOCK
     if clock_file.is_file():
-        stamps = np.loadtxt(clock_file, delimiter=",", skiprows=1, ndmin=2)
+        stamps = _read_clock(clock_file, len(audio))
         a0, rate_true = sync.fit_clock(stamps[:, 0], stamps[:, 1])
         source = AUDIO_CLOCK
     else:
@@ -124,6 +125,25 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
     )
     return out, placed, report
+
+
+def _read_clock(path: Path, samples: int) -> np.ndarray:
+    """(sample index, capture time) stamps, at most one per MIN_CLOCK_BLOCK samples of the audio (lines counted
+    before parsing); AudioError naming the file otherwise."""
+    from .audio import AudioError
+    from .duration import count_lines
+
+    limit = samples // MIN_CLOCK_BLOCK + 16
+    if count_lines(path, limit) > limit:
+        raise AudioError(f"{path}: over {limit} lines, more than one stamp per {MIN_CLOCK_BLOCK} samples of its "
+                         f"{samples}-sample audio")
+    try:
+        stamps = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise AudioError(f"{path}: not a table of sample index, time ({str(exc).splitlines()[0][:80]})") from None
+    if stamps.shape[1] != 2 or len(stamps) < 2:
+        raise AudioError(f"{path}: expected sample index, time rows, got shape {stamps.shape}")
+    return stamps
 
 
 def _audio_bound(imported: Path, take_s: float) -> float:

@@ -17,6 +17,15 @@ def longest_partner(seconds: float, gap_s: float, gap: float) -> float:
     return seconds + max(gap_s, gap * seconds)
 
 
+def count_lines(path: Path, limit: int) -> int:
+    """Newlines in `path`, counted block by block, stopping once over `limit`."""
+    lines = 0
+    with open(path, "rb") as fh:
+        while lines <= limit and (block := fh.read(_BLOCK)):
+            lines += block.count(b"\n")
+    return lines
+
+
 @dataclass(frozen=True)
 class AudioLength:
     """A take's audio length (from its header, nothing decoded) and how far an export may differ from it."""
@@ -42,11 +51,7 @@ class AudioLength:
     def check_rows(self, export: Path, per_second: float) -> None:
         """ImportError_ when the export has more lines than `per_second` per second of the longest agreeing length."""
         limit = int(longest_partner(self.seconds, self.gap_s, self.gap) * per_second) + 2  # the header, a last frame
-        lines = 0
-        with open(export, "rb") as fh:
-            while lines <= limit and (block := fh.read(_BLOCK)):
-                lines += block.count(b"\n")
-        if lines > limit:
+        if count_lines(export, limit) > limit:
             raise ImportError_(f"{export}: over {limit} lines, more than {per_second:g} rows per second of its audio "
                                f"{self.path} ({self.seconds:.1f} s, within import.max_duration_gap_s and "
                                f"import.max_duration_gap) allow")

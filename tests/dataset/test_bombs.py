@@ -98,6 +98,31 @@ def test_csv_row_of_megabytes_is_refused_without_reading_it_whole(studio, tmp_pa
     assert result["peak_kb"] < baseline + SLACK_KB
 
 
+def test_channel_names_file_of_megabytes_is_refused_from_its_size(studio, tmp_path):
+    ws, good, _ = studio
+    names = tmp_path / "names.txt"
+    names.write_text("jaw_drop\n" * (1 << 18))  # 2.4 MB of names (one per line)
+    result = _add(ws, good / "values.npy", good / "audio.wav", "names", "--fps", "30", "--rig", "toy6",
+                  "--channel-names", str(names))
+    assert "larger than 1 MiB" in _refused(ws, result, names)
+
+
+def test_run_refuses_an_audio_clock_of_more_stamps_than_samples_allow(studio, tmp_path):
+    ws, _, baseline = studio
+    take = ws / "raw" / "ST1" / "clock"
+    shutil.copytree(ws / "raw" / "ST1" / "good", take)
+    (take / "session.json").write_text((take / "session.json").read_text().replace('"good"', '"clock"'))
+    with open(take / "audio_clock.csv", "w", encoding="utf-8") as fh:  # 1.2 M stamps for 192,000 samples
+        fh.write("sample,time\n" + "".join(f"{i},{i / 16000:.6f}\n" for i in range(1_200_000)))
+    try:
+        result = B.measure(B.a2f_args(ws, "run", "align@ST1/clock"), address_space=CAP, env=ENV)
+    finally:
+        shutil.rmtree(take)
+    assert result["rc"] == 1 and not result["traceback"], result["lines"]
+    assert result["lines"][-1].startswith("a2f: error: failed: align@ST1/clock: ") and "audio_clock.csv: over" in result["lines"][-1]
+    assert result["peak_kb"] < baseline + SLACK_KB
+
+
 def test_run_refuses_a_take_whose_audio_was_swapped_for_a_long_one(studio, tmp_path):
     ws, good, baseline = studio
     take = ws / "raw" / "ST1" / "swapped"
