@@ -78,7 +78,7 @@ class Campaign:
         self.key_base = f"{BUCKET}/{prefix}/shards"
         self.fs = fs.S3FileSystem(access_key=os.environ["AWS_ACCESS_KEY_ID"], secret_key=os.environ["AWS_SECRET_ACCESS_KEY"],
                                   endpoint_override=endpoint, scheme="http", region="us-east-1")
-        self.ws = []
+        self.ws, self.work = [], work
         for name in ("a", "b"):
             ws = work / name
             self.cli(work, "init", str(ws), "--no-simulator", ws=None)
@@ -174,6 +174,45 @@ def kill_trial(c: Campaign, kind: str, point: str | None = None, delay: float | 
             "version": "old" if got == old else "new" if got == new else got, "readable": readable, "repaired": repaired}
 
 
+def swap_trial(c: Campaign, rng: random.Random, loads: int = 6) -> dict:
+    """One part of the current version overwritten, over and over, by an edited copy of the same size and the
+    original in turn while takes load through a fresh take cache: each load must give the current version or be
+    refused, never the edited bytes (checked bytes are the parsed bytes, and the only ones cached)."""
+    import threading
+
+    from dataset.loader import load_takes
+
+    key = rng.choice(c.parts())
+    with c.fs.open_input_stream(key) as fh:
+        good = fh.read()
+    bad = bytearray(good)
+    bad[rng.randrange(len(bad))] ^= 0xFF
+    stop = threading.Event()
+
+    def swap() -> None:
+        while not stop.is_set():
+            for data in (bytes(bad), good):
+                with c.fs.open_output_stream(key) as out:
+                    out.write(data)
+
+    swapper = threading.Thread(target=swap)
+    swapper.start()
+    seen = []
+    try:
+        for i in range(loads):
+            try:
+                got = digest(load_takes(c.uri, cache=c.work / "caches" / f"{time.monotonic_ns()}-{i}"))
+                seen.append("current" if got == c.current else "other")
+            except ValueError:
+                seen.append("refused")
+    finally:
+        stop.set()
+        swapper.join()
+    rc = c.push(c.holder)[0]
+    return {"kind": "swapped while loading", "object": key.rsplit("/", 1)[-1], "loads": seen,
+            "readable": "other" not in seen, "repaired": rc == 0 and c.check() == ("ok", c.current)}
+
+
 def tamper_trial(c: Campaign, how: str, rng: random.Random) -> dict:
     """Damage the remote's current version (a part edited, truncated or deleted; the manifest truncated or deleted):
     loading must refuse it in one line, and a plain push from the workspace holding that version must repair it."""
@@ -229,12 +268,13 @@ def plan(quick: bool, parts: int, rng: random.Random, span: float) -> list[tuple
     if quick:
         return [("kill", "boundary", "push:1"), ("kill", "boundary", f"push:{parts}"), ("kill", "mid-part", "push-mid:1"),
                 ("kill", "mid-manifest", f"push-mid:{parts + 1}"), ("kill", "random", None, rng.uniform(0, span * 1.1)),
-                ("tamper", "edit"), ("tamper", "delete"), ("tamper", "manifest-truncate"), ("two", False)]
+                ("tamper", "edit"), ("tamper", "delete"), ("tamper", "manifest-truncate"), ("swap",), ("two", False)]
     out = [("kill", "boundary", f"push:{k}") for k in range(1, parts + 1)]
     out += [("kill", "mid-part", f"push-mid:{k}") for k in range(1, parts + 1)]
     out += [("kill", "mid-manifest", f"push-mid:{parts + 1}")]
     out += [("kill", "random", None, rng.uniform(0, span * 1.1)) for _ in range(10)]
     out += [("tamper", how) for how in ("edit", "truncate", "delete", "manifest-truncate", "manifest-delete") for _ in range(2)]
+    out += [("swap",)] * 3
     out += [("two", kill_one) for kill_one in (False, False, False, True, True)]
     return out
 
@@ -245,6 +285,8 @@ def run(c: Campaign, trial: tuple, rng: random.Random) -> dict:
         return kill_trial(c, *trial[1:])
     if trial[0] == "tamper":
         return tamper_trial(c, trial[1], rng)
+    if trial[0] == "swap":
+        return swap_trial(c, rng)
     return concurrent_trial(c, rng, trial[1])
 
 
