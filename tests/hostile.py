@@ -424,8 +424,45 @@ def infer_cases(tmp: Path, channels: list[str], names: dict[str, str]) -> list[O
                     "; ".join(bad)) for c in channels]
 
 
-def campaign(tmp: Path, names: dict[str, str] | None = None, places: tuple[str, ...] = ("labels", "channels", "reasons",
-                                                                                        "stages", "reports", "infer")) -> list[Outcome]:
+PIPELINE_CHANNELS = ["jaw_drop", "$\\frac{1}$", "a,b|c \"q\"", "<script>x</script>", "brow_up_l", "*cheek*_puff"]
+
+
+def pipeline_case(tmp: Path) -> list[Outcome]:
+    """The whole pipeline (`a2f run`: import to evaluate, the mean pose only) on a rig whose channels are hostile
+    names: the evaluate stage writes rmse.md, index.html and the plots, each channel carried intact (the two after
+    jaw_drop move, so they are plotted)."""
+    ws = tmp / "pipeline"
+    a2f(tmp, "init", str(ws), "--no-simulator", check=True)
+    params = (ws / "params.yaml").read_text(encoding="utf-8")
+    assert "\n  models: []\n" in params
+    (ws / "params.yaml").write_text(params.replace("\n  models: []\n", "\n  models: [T1/mean_pose]\n"), encoding="utf-8")
+    for i in range(4):
+        src = tmp / f"pipe-src{i}"
+        write_take(src, i, names=PIPELINE_CHANNELS)
+        _add_take(ws, src, "T1", f"t{i}", "hostile6", ("--mouth", "jaw_drop")).check_returncode()
+    proc = a2f(ws, "run", "-j", "2", timeout=1800)
+    reports = ws / "reports"
+    bad = [] if proc.returncode == 0 else [f"a2f run exit {proc.returncode}: {proc.stderr.strip()[-200:]}"]
+    if not bad:
+        md = markdown_page((reports / "rmse.md").read_text(encoding="utf-8"))
+        page = Page((reports / "index.html").read_text(encoding="utf-8"))
+        chan_md = [c for i in range(len(md.tables)) for c in md.column(i)]
+        chan_html = [c for i in range(len(page.tables)) for c in page.column(i)]
+        bad += table_problems(md) + table_problems(page) + png_problems(reports / "curves_T1.png")
+        bad += [f"markup from a name in rmse.md: <{t}>" for t in sorted(set(md.tags) - TAGS_OURS)]
+        bad += [] if len(page.scripts) == 1 else [f"{len(page.scripts)} scripts in index.html"]
+        moving = json.loads((reports / "rmse.json").read_text())["per_channel"]["mean_pose"]["T1"]
+        bad += [f"channel {c!r} missing from rmse.md or index.html" for c in moving
+                if visible(c) not in chan_md or visible(c) not in chan_html]
+        bad += [] if set(moving) >= set(PIPELINE_CHANNELS[1:3]) else [f"the hostile channels do not move: {sorted(moving)}"]
+    return [Outcome("a2f run to reports (rig channels)", c, "broken" if bad else "carried", "; ".join(bad))
+            for c in PIPELINE_CHANNELS if not c.replace("_", "").isalnum()]
+
+
+PLACES = ("labels", "channels", "reasons", "stages", "reports", "infer", "pipeline")
+
+
+def campaign(tmp: Path, names: dict[str, str] | None = None, places: tuple[str, ...] = PLACES) -> list[Outcome]:
     """Every place with every name; the outcomes."""
     names = names or HOSTILE
     out: list[Outcome] = []
@@ -442,4 +479,6 @@ def campaign(tmp: Path, names: dict[str, str] | None = None, places: tuple[str, 
         out += report_cases(tmp, names, kept)
     if "infer" in places:
         out += infer_cases(tmp, kept, names)
+    if "pipeline" in places:
+        out += pipeline_case(tmp)
     return out

@@ -284,7 +284,7 @@ WRITERS = {"faceshift": write_faceshift, "livelink": write_livelink, "csv": writ
 def cmd_infer(args) -> int:
     """`a2f infer AUDIO --checkpoint CKPT -o OUT [--format faceshift|livelink|json] [--stream]`."""
     from dag import durable
-    from dag.errors import UserError
+    from dag.errors import UserError, printable
     from dataset.audio import AudioError
 
     from .checkpoint import CheckpointError
@@ -315,5 +315,5 @@ def cmd_infer(args) -> int:
             WRITERS[args.format](tmp, values, animator.rig)
     except ValueError as exc:
         raise UserError(str(exc), code=2) from None
-    print(f"wrote {out} ({args.format})")
+    print(f"wrote {printable(out)} ({args.format})")
     return 0

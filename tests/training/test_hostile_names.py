@@ -15,6 +15,11 @@ from tests.rig_takes import NAMES, write_take
 pytest.importorskip("markdown_it")
 
 
+def test_evaluate_stage_writes_its_reports_for_a_rig_with_hostile_channel_names(tmp_path):
+    outcomes = H.pipeline_case(tmp_path)  # '$\\frac{1}$' once made matplotlib fail the stage: no report at all
+    assert outcomes and [o for o in outcomes if o.result != "carried"] == []
+
+
 def test_math_in_a_channel_or_set_name_is_drawn_as_text(tmp_path):
     from training import report as R
 
