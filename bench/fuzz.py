@@ -1,6 +1,8 @@
 """Fuzz every reader of user input with Hypothesis (tests/fuzz.py): exports (Faceshift CSV, Live Link CSV,
-.npy/.npz matrices), session.json, pipelines.yaml, params.yaml and WAV headers. Counts inputs, results,
-one-line refusals and anything else (a traceback: a failure), and the slowest input (a hang shows here).
+.npy/.npz matrices), session.json, pipelines.yaml, params.yaml, dvc.yaml, WAV headers and YAML bombs. Counts
+inputs, results, one-line refusals and anything else (a traceback: a failure), the slowest input (a hang shows
+here) and the process's peak RSS after each reader, under an address-space limit (--memory-mb: a bomb that got
+through ends in MemoryError, counted as a traceback).
 
     python bench/fuzz.py --inputs 10000            # about 10 minutes on 2 cores; writes bench/results/fuzz.json
 """
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import tempfile
 import time
@@ -26,7 +29,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--readers", default=",".join(F.READERS))
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "fuzz.json"))
+    ap.add_argument("--memory-mb", type=int, default=4096, help="address-space limit of this process (RLIMIT_AS)")
     args = ap.parse_args()
+    limit = args.memory_mb << 20
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     rows = {}
     for name in args.readers.split(","):
         t0 = time.monotonic()
@@ -34,9 +40,11 @@ def main() -> int:
             tally = F.fuzz(name, args.inputs, Path(tmp), seed=args.seed)
         rows[name] = {"inputs": tally.inputs, "results": tally.accepted, "one_line_errors": tally.refused,
                       "tracebacks": len(tally.failures), "slowest_input_s": round(tally.slowest_s, 3),
-                      "wall_s": round(time.monotonic() - t0, 1), "first_failure": tally.failures[:1]}
+                      "wall_s": round(time.monotonic() - t0, 1), "first_failure": tally.failures[:1],
+                      "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)}
         print(f"{name:<16} {tally.inputs:>6} inputs: {tally.accepted:>5} results, {tally.refused:>5} one-line errors, "
-              f"{len(tally.failures)} tracebacks; slowest {tally.slowest_s:.3f} s ({rows[name]['wall_s']} s)", file=sys.stderr)
+              f"{len(tally.failures)} tracebacks; slowest {tally.slowest_s:.3f} s ({rows[name]['wall_s']} s), "
+              f"peak RSS {rows[name]['peak_rss_mb']} MB", file=sys.stderr)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1) + "\n")

@@ -27,6 +27,7 @@ IGNORED_TOP = ("params", "metrics", "plots", "artifacts", "datasets")
 _URL = re.compile(r"^[a-z][a-z0-9+.-]*://")  # s3://, https://: not a workspace path
 _INTERP = re.compile(r"(?<!\\)\$\{\s*([^}]*?)\s*\}")
 FILES_KEY = P.FILES_KEY
+MAX_TEXT = 1 << 20  # one interpolated string
 
 
 class DvcError(SpecError):
@@ -57,12 +58,15 @@ def _err(stage: str | None, key: str | None, msg: str) -> DvcError:
     return DvcError(f"{where}: {msg}")
 
 
-def _join(base: str, path: str, stage: str, key: str) -> str:
-    """`path` (relative to the workspace-relative folder `base`) relative to the workspace; refused outside it."""
+def _join(base: str, path: str, stage: str, key: str, outside_ok: bool = False) -> str:
+    """`path` (relative to the workspace-relative folder `base`) relative to the workspace; refused outside it,
+    unless `outside_ok` (a dep: DVC's external dependency, kept as `../...` or absolute, read and hashed only)."""
     if posixpath.isabs(path):
-        raise _err(stage, key, f"'{path}' is an absolute path; a2f keeps every path inside the workspace")
+        if outside_ok:
+            return posixpath.normpath(path)
+        raise _err(stage, key, f"'{path}' is an absolute path; a2f keeps every output inside the workspace")
     joined = posixpath.normpath(posixpath.join(base, path))
-    if joined == ".." or joined.startswith("../"):
+    if (joined == ".." or joined.startswith("../")) and not outside_ok:
         raise _err(stage, key, f"'{path}' is outside the workspace (run a2f in the repository's root folder, "
                                "where DVC bounds paths too)")
     return joined
@@ -92,6 +96,13 @@ class DvcPipeline:
     params: dict[str, Any]
     notes: list[str] = field(default_factory=list)
     foreach: dict[str, bool] = field(default_factory=dict)  # stage -> declared with foreach or matrix
+    files: list[str] = field(default_factory=list)  # the dvc.yaml files read, workspace-relative
+
+    def specs(self) -> tuple[str, ...]:
+        """Workspace-relative files no stage may write: each dvc.yaml, and the dvc.lock and params.yaml beside it
+        (other params files may be a stage's output, as in DVC)."""
+        beside = [posixpath.join(posixpath.dirname(f), n) for f in self.files for n in ("dvc.lock", "params.yaml")]
+        return tuple(dict.fromkeys([*self.files, *beside]))
 
 
 def _lookup(ctx: dict[str, Any], expr: str, stage: str, key: str) -> Any:
@@ -140,6 +151,8 @@ def interpolate(value: Any, ctx: dict[str, Any], stage: str, key: str) -> Any:
         if whole:
             return _lookup(ctx, whole.group(1), stage, key)
         text = _INTERP.sub(lambda m: _text(_lookup(ctx, m.group(1), stage, key), key == "cmd", stage, key), value)
+        if len(text) > MAX_TEXT:  # vars built from vars double at each step: 40 lines would make terabytes
+            raise _err(stage, key, f"'{value[:40]}' interpolates to more than {MAX_TEXT >> 10} KiB")
         return text.replace("\\${", "${")  # an escaped \${ is a literal ${
     if isinstance(value, list):
         return [interpolate(v, ctx, stage, key) for v in value]
@@ -214,7 +227,7 @@ def _instances(name: str, body: dict, ctx: dict[str, Any]) -> list[tuple[str | N
         for combo in itertools.product(*[list(enumerate(v)) for v in matrix.values()]):
             item = {k: v for k, (_, v) in zip(matrix, combo)}
             key = "-".join(_key(v, i, k) for k, (i, v) in zip(matrix, combo))
-            out.append((key, rest, {**ctx, "item": item}))
+            out.append((key, rest, {**ctx, "key": key, "item": item}))  # ${key}: the instance's name, as in DVC
         return out
     return [(None, body, ctx)]
 
@@ -246,7 +259,7 @@ def _paths(name: str, key: str, raw: Any, wdir: str, persist: list[str] | None =
             raise _err(name, key, f"expected a path or {{path: options}}, got {entry!r}")
         if _URL.match(entry):
             continue  # a URL (s3://, https://): not a workspace path; DVC's import/remote deps have no counterpart
-        out.append(_join(wdir, entry, name, key) + ("/" if entry.endswith("/") else ""))
+        out.append(_join(wdir, entry, name, key, outside_ok=key == "deps") + ("/" if entry.endswith("/") else ""))
         if keep and persist is not None:
             persist.append(out[-1])
     return out
@@ -336,9 +349,13 @@ def load(root: Path, params: dict[str, Any]) -> DvcPipeline:
     ./dvc.yaml keep their names, the others are `path/dvc.yaml:name`, as DVC names them from the root."""
     pipe = DvcPipeline({}, params)
     seen: set[str] = set()
-    for file in find(root):
+    pipe.files = find(root)
+    for file in pipe.files:
         _load_file(root, file, pipe, seen)
     return pipe
+
+
+stage_error = _err  # for spec: errors naming the dvc.yaml of a stage address
 
 
 def _load_file(root: Path, file: str, pipe: DvcPipeline, seen: set[str]) -> None:

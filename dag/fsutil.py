@@ -7,10 +7,23 @@ import shutil
 from pathlib import Path
 
 from . import durable
+from .errors import UserError
 
 TMP = ".a2f-tmp"
 OLD = ".a2f-old"
 BAK = ".a2f-bak"
+
+
+def state_dir(root: Path) -> Path:
+    """The workspace's `.a2f/` folder, refused (one line) when it is a symlink or not a folder: a2f's records and
+    caches are written only inside the workspace."""
+    path = root / ".a2f"
+    if path.is_symlink():
+        raise UserError(f"{path}: a symlink (to {os.readlink(path)}): a2f keeps its state inside the workspace; "
+                        "remove the link", code=2)
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{path}: not a folder: a2f keeps its state there; move it aside", code=2)
+    return path
 
 
 def atomic_write_bytes(path: Path, data: bytes, fsync: bool = True) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
 from .errors import SpecError
 from .spec import PIPELINE_FILE, Pipeline, StageDef
@@ -95,16 +94,16 @@ def build(pipeline: Pipeline, check_deps: bool = True) -> Graph:
             for oa in a.outs:
                 for ob in b.outs:
                     if overlap(oa, ob):
-                        raise SpecError(f"{PIPELINE_FILE}: stage '{b.name}': key 'outs': '{ob}' overlaps '{oa}', an out of stage '{a.name}'")
+                        raise pipeline.error(b.name, "outs", f"'{ob}' overlaps '{oa}', an out of stage '{a.name}'")
     upstream: dict[str, set[str]] = {s.name: set() for s in stages}
     downstream: dict[str, set[str]] = {s.name: set() for s in stages}
     for s in stages:
         for dep in s.deps:
             producers = [p for p in stages if p is not s and any(overlap(dep, o) for o in p.outs)]
             if any(overlap(dep, o) for o in s.outs):
-                raise SpecError(f"{PIPELINE_FILE}: stage '{s.name}': key 'deps': '{dep}' overlaps its own outs")
+                raise pipeline.error(s.name, "deps", f"'{dep}' overlaps its own outs")
             if not producers and check_deps:
-                _check_exists(pipeline.root, s, dep)
+                _check_exists(pipeline, s, dep)
             for p in producers:
                 upstream[s.name].add(p.name)
                 downstream[p.name].add(s.name)
@@ -115,10 +114,11 @@ def build(pipeline: Pipeline, check_deps: bool = True) -> Graph:
                     if p is not s and any(overlap(s.foreach.pattern, o) for o in p.outs):
                         upstream[s.name].add(p.name)
                         downstream[p.name].add(s.name)
-    return Graph(_toposort([s.name for s in stages], upstream), upstream, downstream)
+    return Graph(_toposort([s.name for s in stages], upstream, pipeline.source), upstream, downstream)
 
 
-def _check_exists(root: Path, stage: StageDef, dep: str) -> None:
+def _check_exists(pipeline: Pipeline, stage: StageDef, dep: str) -> None:
+    root = pipeline.root
     if "${" in dep:
         if stage.foreach is not None and stage.foreach.kind != "glob":
             from .spec import substitute
@@ -126,19 +126,19 @@ def _check_exists(root: Path, stage: StageDef, dep: str) -> None:
             for value in stage.foreach.values:
                 concrete = substitute(dep, value)
                 if not (root / concrete.rstrip("/")).exists():
-                    raise SpecError(f"{PIPELINE_FILE}: stage '{stage.name}': key 'deps': '{concrete}' (item '{value}') does not exist and no stage makes it")
+                    raise pipeline.error(stage.name, "deps", f"'{concrete}' (item '{value}') does not exist and no stage makes it")
         return
     if not (root / dep.rstrip("/")).exists():
-        raise SpecError(f"{PIPELINE_FILE}: stage '{stage.name}': key 'deps': '{dep}' does not exist and no stage makes it")
+        raise pipeline.error(stage.name, "deps", f"'{dep}' does not exist and no stage makes it")
 
 
-def _toposort(names: list[str], upstream: dict[str, set[str]]) -> list[str]:
+def _toposort(names: list[str], upstream: dict[str, set[str]], source: str = PIPELINE_FILE) -> list[str]:
     remaining = {n: set(upstream[n]) for n in names}
     order: list[str] = []
     while remaining:
         ready = [n for n in names if n in remaining and not remaining[n]]
         if not ready:
-            raise SpecError(f"{PIPELINE_FILE}: cycle between stages: {_cycle(remaining)}")
+            raise SpecError(f"{source}: cycle between stages: {_cycle(remaining)}")
         for n in ready:
             order.append(n)
             del remaining[n]

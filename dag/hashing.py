@@ -12,13 +12,14 @@ import time
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
-from stat import S_ISDIR
+from stat import S_ISDIR, S_ISLNK, S_ISREG
 
 import xxhash
 
 from .errors import UserError
+from .names import external
 from . import faults
-from .fsutil import atomic_write_bytes
+from .fsutil import atomic_write_bytes, state_dir
 
 CACHE_VERSION = 1
 _CHUNK = 1 << 20
@@ -46,9 +47,13 @@ class PathHash:
 
 
 def hash_file_content(path: Path) -> str:
-    """xxh3-128 of a file's bytes."""
+    """xxh3-128 of a regular file's bytes (opened without blocking, checked as what it is once open: a path swapped
+    for a FIFO or a device after its stat is refused, never read)."""
     h = xxhash.xxh3_128()
-    with open(path, "rb") as fh:
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    with open(fd, "rb") as fh:
+        if not S_ISREG(os.fstat(fd).st_mode):
+            raise UserError(f"{path}: not a regular file: a2f hashes only regular files and folders", code=2)
         while chunk := fh.read(_CHUNK):
             h.update(chunk)
     return h.hexdigest()
@@ -73,7 +78,7 @@ class HashCache:
 
     def __init__(self, root: Path) -> None:
         self.root = root
-        self.path = root / ".a2f" / "hashcache.json"
+        self.path = state_dir(root) / "hashcache.json"
         self.paths_path = root / ".a2f" / "pathcache.json"
         self._lock = threading.Lock()
         self._load_lock = threading.Lock()
@@ -83,6 +88,7 @@ class HashCache:
         self._paths: dict[str, list] = _read_cache(self.paths_path)
         self._paths_dirty = False
         self.hashed_bytes = 0
+        self._real_dirs: dict[str, str] = {}  # folder -> its real path, for the deps and outs inside it
 
     @property
     def _entries(self) -> dict[str, list]:
@@ -137,6 +143,7 @@ class HashCache:
     def lookup(self, full: Path | str, base: str, st: os.stat_result) -> tuple[list, str | None, tuple | None]:
         """A dep's or out's files (path, stat), its listing stamp (None for a file) and, when its stats are those its
         hash was taken with, the recorded (hash, size, files); the files are sorted whenever that is None."""
+        self._admit(str(full), base, st)
         if not S_ISDIR(st.st_mode):
             return [(base, st)], None, self.known_file(base, st)
         files = walk(full, base, self.root, ordered=False)
@@ -145,6 +152,25 @@ class HashCache:
         if known is None:
             files.sort(key=_first)
         return files, stamp, known
+
+    def _admit(self, full: str, base: str, st: os.stat_result) -> None:
+        """Refuse a dep or out that is neither a regular file nor a folder, or that leads out of the workspace
+        through a link (an external dep, declared outside it, is refused behind any link)."""
+        if not (S_ISDIR(st.st_mode) or S_ISREG(st.st_mode)):
+            raise UserError(f"{base}: {_kind(st)}, not a regular file or folder: a2f hashes only those", code=2)
+        real_root = _real_root(str(self.root))
+        parent, name = os.path.split(full.rstrip("/"))
+        real_parent = self._real_dirs.get(parent)
+        if real_parent is None:
+            real_parent = self._real_dirs.setdefault(parent, os.path.realpath(parent))
+        link = S_ISLNK(os.lstat(full).st_mode)
+        real = os.path.realpath(full) if link else os.path.join(real_parent, name)
+        if external(base):
+            if link or real != os.path.normpath(os.path.join(real_root, base)):
+                raise UserError(f"{base}: an external dep behind a symlink: not followed (name its real path)", code=2)
+        elif real != real_root and not real.startswith(real_root + os.sep):
+            raise UserError(f"{base}: a symlink to {real}, outside the workspace: not followed (copy or mount the data "
+                            "inside, or declare it as an external dep in dvc.yaml)", code=2)
 
     def known_folder(self, base: str, stamp: str) -> tuple[str, int, int] | None:
         """(hash, size, files) of a folder whose listing's stats are those recorded with them, else None."""
@@ -276,6 +302,7 @@ def walk(full: Path | str, rel: str, root: Path, ordered: bool = True) -> list[t
     plain folder's real path is its parent's plus its name.
     """
     real_root = _real_root(str(root))
+    outside = external(rel)
     stack: list[tuple[str, str, tuple[str, ...] | None]] = [(str(full), rel, None)]  # real paths found when needed
     found: list[tuple[str, os.stat_result]] = []
     while stack:
@@ -283,7 +310,7 @@ def walk(full: Path | str, rel: str, root: Path, ordered: bool = True) -> list[t
         fd = os.open(path, _DIR_FLAGS)  # entries stat'ed relative to their folder (fstatat): no path lookup per file
         try:
             with os.scandir(fd) as it:
-                folders = _scan(it, relp + "/", found)
+                folders = _scan(it, relp + "/", found, path, real_root, outside)
         finally:
             os.close(fd)
         for name, sub, is_link in folders:
@@ -292,8 +319,7 @@ def walk(full: Path | str, rel: str, root: Path, ordered: bool = True) -> list[t
             entry_path = os.path.join(path, name)
             real = os.path.realpath(entry_path) if is_link else os.path.join(above[-1], name)
             if is_link:
-                if real != real_root and not real.startswith(real_root + os.sep):
-                    raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)
+                _check_link(sub, real, real_root, outside)
                 if any(a == real or a.startswith(real + os.sep) for a in above):  # leads to itself or above
                     raise UserError(f"{sub}: a symlink loop (it leads back to {os.path.relpath(real, real_root)})", code=2)
             stack.append((entry_path, sub, (*above, real)))
@@ -302,8 +328,9 @@ def walk(full: Path | str, rel: str, root: Path, ordered: bool = True) -> list[t
     return found
 
 
-def _scan(it, prefix: str, found: list) -> list[tuple[str, str, bool]]:
-    """Add one folder's files (path, stat) to `found`; its sub-folders as (name, path, is a link)."""
+def _scan(it, prefix: str, found: list, folder: str, real_root: str, outside: bool) -> list[tuple[str, str, bool]]:
+    """Add one folder's regular files (path, stat) to `found`; its sub-folders as (name, path, is a link). Anything
+    else (a FIFO, a device, a socket, a link to one or out of the workspace) is a one-line UserError naming it."""
     add = found.append
     folders = []
     for entry in it:
@@ -312,9 +339,33 @@ def _scan(it, prefix: str, found: list) -> list[tuple[str, str, bool]]:
             continue
         if not entry.is_dir():
             try:
-                add((prefix + name, entry.stat()))
+                st = entry.stat()
             except FileNotFoundError:
-                pass
+                continue  # a dangling link: nothing to hash
+            if not S_ISREG(st.st_mode):
+                raise UserError(f"{prefix + name}: {_kind(st)}, not a regular file or folder: a2f hashes only those", code=2)
+            if entry.is_symlink():
+                _check_link(prefix + name, os.path.realpath(os.path.join(folder, name)), real_root, outside)
+            add((prefix + name, st))
         else:
             folders.append((name, prefix + name, entry.is_symlink()))
     return folders
+
+
+def _check_link(sub: str, real: str, real_root: str, outside: bool) -> None:
+    """Refuse a link inside a dep or out that leads out of the workspace (or any link inside an external dep)."""
+    if outside:
+        raise UserError(f"{sub}: a symlink inside an external dep: not followed (a2f reads external deps as they lie)", code=2)
+    if real != real_root and not real.startswith(real_root + os.sep):
+        raise UserError(f"{sub}: a symlink to {real}, outside the workspace: not followed (copy or mount the data inside)", code=2)
+
+
+def _kind(st: os.stat_result) -> str:
+    """What a non-regular file is, in words."""
+    import stat as S
+
+    for test, word in ((S.S_ISFIFO, "a FIFO"), (S.S_ISCHR, "a character device"), (S.S_ISBLK, "a block device"),
+                       (S.S_ISSOCK, "a socket")):
+        if test(st.st_mode):
+            return word
+    return "a special file"

@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import names
 from . import params as P
 from . import resources as R
 from .resources import Resources
 from .errors import SpecError
+from .fsutil import state_dir
 
 PIPELINE_FILE = "pipelines.yaml"
 PARAMS_FILE = "params.yaml"
@@ -76,10 +78,8 @@ class Item:
 
     @property
     def log_name(self) -> str:
-        """File name under logs/ for this item."""
-        if self.key is None:
-            return f"{self.stage}.log"
-        return f"{self.stage}-{re.sub(r'[^A-Za-z0-9._-]+', '_', self.key).strip('_')}.log"
+        """File name under logs/ for this item (one file there, whatever the stage name and key hold)."""
+        return names.log_file(self.stage, self.key)
 
     def definition_hash(self) -> str:
         """Hash of everything the user declared for this item."""
@@ -101,6 +101,14 @@ class Pipeline:
     notes: list[str] = field(default_factory=list)  # what the pipeline file declares that a2f keeps and ignores
     source: str = PIPELINE_FILE
 
+    def error(self, stage: str | None, key: str | None, msg: str) -> SpecError:
+        """An error naming the file that declares `stage` (pipelines.yaml, or the stage's dvc.yaml), stage and key."""
+        if self.source == PIPELINE_FILE:
+            return _err(stage, key, msg)
+        from .dvcfile import stage_error
+
+        return stage_error(stage, key, msg)
+
 
 def _err(stage: str | None, key: str | None, msg: str) -> SpecError:
     where = PIPELINE_FILE
@@ -111,20 +119,44 @@ def _err(stage: str | None, key: str | None, msg: str) -> SpecError:
     return SpecError(f"{where}: {msg}")
 
 
-def norm_path(stage: str, key: str, raw: Any) -> str:
-    """Normalise a declared path (keeping a trailing '/'), rejecting ones that leave the workspace."""
+def norm_path(stage: str, key: str, raw: Any, err=_err) -> str:
+    """Normalise a declared path (keeping a trailing '/'), rejecting ones that leave the workspace; `err` makes the
+    error (stage, key, message), naming the file that declares it."""
     if not isinstance(raw, str) or not raw.strip():
-        raise _err(stage, key, f"expected a path string, got {raw!r}")
+        raise err(stage, key, f"expected a path string, got {raw!r}")
     text = raw.strip()
     trailing = text.endswith("/")
     if text.startswith("/") or re.match(r"^[A-Za-z]:[\\/]", text):
-        raise _err(stage, key, f"path '{text}' is absolute: paths are relative to the workspace")
+        raise err(stage, key, f"path '{text}' is absolute: paths are relative to the workspace")
     normed = posixpath.normpath(text)
     if normed == ".." or normed.startswith("../"):
-        raise _err(stage, key, f"path '{text}' is outside the workspace")
+        raise err(stage, key, f"path '{text}' is outside the workspace")
     if normed == ".":
-        raise _err(stage, key, f"path '{text}' is the whole workspace")
+        raise err(stage, key, f"path '{text}' is the whole workspace")
     return normed + ("/" if trailing else "")
+
+
+STATE = (".a2f", ".git", ".dvc", "logs", "pipelines.lock", PIPELINE_FILE, PARAMS_FILE, "dvc.yaml", "dvc.lock")
+
+
+def out_path(stage: str, key: str, raw: Any, reserved: tuple[str, ...] = STATE, err=_err) -> str:
+    """`norm_path` of an out, refused where it is, holds or lies inside a2f's state, a record or a specification
+    (`reserved`: workspace-relative paths); a templated out is checked once its items are known."""
+    path = norm_path(stage, key, raw, err)
+    bare = path.rstrip("/")
+    for kept in reserved if "${" not in path else ():
+        if bare == kept or bare.startswith(kept + "/") or kept.startswith(bare + "/"):
+            raise err(stage, key, f"'{path}' would overwrite '{kept}' (a2f's state, a record or a specification): "
+                                  "outputs go elsewhere")
+    return path
+
+
+def item_key(stage: str, key: str, err=_err) -> str:
+    """`key`, checked as an item key (see dag.names)."""
+    problem = names.key_problem(key)
+    if problem:
+        raise err(stage, "foreach", problem)
+    return key
 
 
 def _string_list(stage: str, key: str, value: Any) -> list[str]:
@@ -203,7 +235,7 @@ def parse_stage(name: str, body: Any, params: dict[str, Any]) -> StageDef:
             raise _err(name, "cmd", f"cannot split into arguments: {exc}") from None
         _check_vars(name, "cmd", cmd, has_foreach, params, allow_params=True)
     deps = [norm_path(name, "deps", d) for d in _string_list(name, "deps", body.get("deps"))]
-    outs = [norm_path(name, "outs", o) for o in _string_list(name, "outs", body.get("outs"))]
+    outs = [out_path(name, "outs", o) for o in _string_list(name, "outs", body.get("outs"))]
     keys = _string_list(name, "params", body.get("params"))
     for key, values in (("deps", deps), ("outs", outs), ("params", keys)):
         for value in values:
@@ -253,6 +285,7 @@ def substitute(text: str, item: str | None, params: dict[str, Any] | None = None
 
 def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
     """Read and validate pipelines.yaml and params.yaml under `root`."""
+    state_dir(root)  # a linked .a2f/ is refused before any command writes through it
     path = root / PIPELINE_FILE
     if not path.is_file() and ((root / "dvc.yaml").is_file() or (root / ".dvc").is_dir()):
         return _load_dvc(root, overrides)  # a DVC repository: every dvc.yaml in it
@@ -297,6 +330,11 @@ def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:
     """A workspace with dvc.yaml and no pipelines.yaml: DVC's stages as a2f stages, foreach/matrix as items."""
     from . import dvcfile
 
+    if not (root / ".dvc").is_dir():
+        top = next((p for p in root.resolve().parents if (p / ".dvc").is_dir()), None)
+        if top is not None:
+            raise SpecError(f"{root}: a folder inside the DVC repository {top}: run a2f in the repository's root "
+                            "folder, where DVC bounds paths too")
     tree: dict[str, Any] = {}
     if (root / PARAMS_FILE).is_file():
         tree = P.load_yaml(root / PARAMS_FILE) or {}
@@ -304,12 +342,10 @@ def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:
             raise SpecError(f"{PARAMS_FILE}: expected a mapping at the top level")
     tree, applied = P.apply_overrides(tree, overrides or [])
     dvc = dvcfile.load(root, tree)
+    reserved = STATE + dvc.specs()
     stages: dict[str, StageDef] = {}
     for name, instances in dvc.stages.items():
-        items = tuple(Item(name, inst.key, None, inst.cmd,
-                           tuple(norm_path(name, "deps", d) for d in inst.deps),
-                           tuple(norm_path(name, "outs", o) for o in inst.outs), tuple(inst.params),
-                           persist=tuple(norm_path(name, "outs", o) for o in inst.persist)) for inst in instances)
+        items = tuple(_dvc_item(root, inst, reserved, dvcfile.stage_error) for inst in instances)
         first = instances[0]
         union = lambda attr: tuple(dict.fromkeys(p for it in items for p in getattr(it, attr)))  # noqa: E731
         foreach = Foreach("resolved", values=tuple(str(it.key) for it in items)) if dvc.foreach[name] else None
@@ -317,6 +353,29 @@ def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:
                                 union("params"), foreach, first.desc, items=items,
                                 always_changed=first.always_changed, frozen=first.frozen)
     return Pipeline(root=root, stages=stages, params=tree, overrides=applied, notes=dvc.notes, source=dvcfile.DVC_FILE)
+
+
+def _dvc_item(root: Path, inst, reserved: tuple[str, ...], err) -> Item:
+    """One a2f item of a DVC stage instance: its key checked, outs kept off `reserved`, deps inside the workspace
+    or external (DVC's `../` or absolute deps: read and hashed only)."""
+    name = inst.stage
+    if inst.key is not None:
+        item_key(name, inst.key, err)
+    outs = tuple(out_path(name, "outs", o, reserved, err) for o in inst.outs)
+    return Item(name, inst.key, None, inst.cmd, tuple(_dvc_dep(root, name, d, err) for d in inst.deps), outs,
+                tuple(inst.params), persist=tuple(out_path(name, "outs", o, reserved, err) for o in inst.persist))
+
+
+def _dvc_dep(root: Path, stage: str, path: str, err) -> str:
+    """A dvc.yaml dep: `norm_path` inside the workspace; outside it, an external dep that must not hold the
+    workspace (hashing it would read a2f's own records)."""
+    if not names.external(path):
+        return norm_path(stage, "deps", path, err)
+    full = os.path.normpath(os.path.join(os.path.realpath(root), path))
+    real_root = os.path.realpath(root)
+    if real_root == full or real_root.startswith(full.rstrip("/") + "/"):
+        raise err(stage, "deps", f"'{path}' holds the workspace: an external dep must lie outside it")
+    return path
 
 
 def glob_items(root: Path, pattern: str) -> list[str]:
@@ -384,6 +443,7 @@ def expand(pipeline: Pipeline, stage: StageDef, globbed: dict[str, list[str]] | 
         keys = list(stage.foreach.values)
     items = []
     for key in keys:
+        item_key(stage.name, key)
         items.append(
             Item(
                 stage.name,
@@ -391,7 +451,7 @@ def expand(pipeline: Pipeline, stage: StageDef, globbed: dict[str, list[str]] | 
                 stage.call,
                 stage.cmd and substitute_cmd(stage.cmd, key, pipeline.params),
                 tuple(norm_path(stage.name, f"deps (item '{key}')", substitute(d, key)) for d in stage.deps),
-                tuple(norm_path(stage.name, f"outs (item '{key}')", substitute(o, key)) for o in stage.outs),
+                tuple(out_path(stage.name, f"outs (item '{key}')", substitute(o, key)) for o in stage.outs),
                 tuple(substitute(p, key) for p in stage.params),
                 stage.resources,
             )

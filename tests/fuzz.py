@@ -1,6 +1,7 @@
 """Hypothesis-driven fuzzing of every reader of user input: the three export families, session.json,
-pipelines.yaml, params.yaml and WAV headers. Inputs are valid files bent out of shape; the only acceptable
-outcomes are a result or the project's own one-line error (an exception marked user_facing, or a UserError).
+pipelines.yaml, params.yaml, dvc.yaml, WAV headers and YAML bombs (aliases, merge keys, nesting). Inputs are valid
+files bent out of shape; the only acceptable outcomes are a result or the project's own one-line error (an
+exception marked user_facing, or a UserError).
 
 Used by the tests (a few hundred inputs per reader) and bench/fuzz.py (10,000 or more per reader).
 """
@@ -327,6 +328,54 @@ def wav_file(draw) -> bytes:
     return data
 
 
+@st.composite
+def yaml_bomb(draw) -> tuple[str, str]:
+    """(file, text): params.yaml, a dvc.yaml stage's meta or pipelines.lock holding a YAML bomb of drawn size:
+    nested aliases, merge keys, an aliased long string, an alias inside itself, or deep nesting."""
+    kind = draw(st.sampled_from(["nested", "merge", "string", "recursive", "deep"]))
+    levels, fan = draw(st.integers(1, 14)), draw(st.integers(1, 12))
+    if kind == "nested":
+        lines = [f"l0: &l0 [{', '.join(['lol'] * fan)}]"] + [
+            f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * fan)}]" for i in range(1, levels + 1)]
+    elif kind == "merge":
+        lines = ["m0: &m0 {a: 1, b: 2}"] + [
+            f"m{i}: &m{i} {{<<: [{', '.join([f'*m{i - 1}'] * fan)}], k{i}: {i}}}" for i in range(1, levels + 1)]
+    elif kind == "string":
+        lines = [f"s0: &s0 {'x' * draw(st.integers(1, 200_000))}"] + [
+            f"s{i}: &s{i} [{', '.join([f'*s{i - 1}'] * fan)}]" for i in range(1, levels + 1)]
+    elif kind == "recursive":
+        lines = [draw(st.sampled_from(["r: &r [*r]", "r: &r {a: *r}", "r: &r {a: [1, {b: *r}]}"]))]
+    else:
+        depth = draw(st.integers(50, 3000))
+        lines = ["d: " + "[" * depth + "]" * depth]
+    body = "".join(f"  {line}\n" for line in lines)
+    file = draw(st.sampled_from(["params.yaml", "dvc.yaml", "pipelines.lock"]))
+    if file == "dvc.yaml":
+        return file, "stages:\n  s:\n    cmd: echo hi\n    meta:\n" + "".join(f"    {line}\n" for line in lines)
+    if file == "pipelines.lock":
+        return file, "schema: 1\nstages: {}\nbomb:\n" + body
+    return file, "bomb:\n" + body
+
+
+def read_bomb(tmp: Path, value: tuple[str, str]) -> None:
+    """The reader of a bomb's file, as `a2f status` calls it: the pipeline for params.yaml and dvc.yaml, the lock."""
+    file, text = value
+    if file == "dvc.yaml":
+        return read_dvc(tmp, text)
+    if file == "params.yaml":
+        return read_spec(tmp, params=text)
+    import shutil
+
+    from dag.lockfile import Lockfile
+
+    ws = Path(tempfile.mkdtemp(dir=tmp))
+    try:
+        (ws / "pipelines.lock").write_text(text)
+        Lockfile(ws)
+    finally:
+        shutil.rmtree(ws, ignore_errors=True)
+
+
 STEPS = '''
 def go(params, ctx):
     pass
@@ -432,6 +481,7 @@ READERS: dict[str, tuple] = {
     "params_yaml": (params_yaml(), lambda tmp, t: read_spec(tmp, params=t)),
     "dvc_yaml": (dvc_yaml(), read_dvc),
     "wav_header": (wav_file(), lambda tmp, d: read_file(tmp, d, "audio.wav", read_wav)),
+    "yaml_bombs": (yaml_bomb(), read_bomb),
 }
 
 

@@ -1,8 +1,8 @@
 """dvc.yaml files written for a2f's DVC feature suite: one per feature, and a few combining many.
 
 Each entry: the text of ./dvc.yaml (None: the repository has none at its root), the files the workspace starts
-with (more dvc.yaml files among them: DVC's repository of several pipelines), and a params or dep change with the
-stages (instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
+with (more dvc.yaml files among them: DVC's repository of several pipelines), files beside the workspace (`outside`:
+external deps), and a params or dep change with the stages (instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
 can both run them.
 """
 
@@ -312,6 +312,25 @@ stages:
         ".dvcignore": "scratch/\n",
         "scratch/dvc.yaml": "stages:\n  never:\n    cmd: echo no > never.txt\n    outs: [never.txt]\n"},
         "change": ("params.yaml", PARAMS.replace("factor: 2", "factor: 5")), "rerun": ["pipelines/dvc.yaml:make"]},
+    "matrix_key": {"yaml": """
+stages:
+  grid:
+    matrix:
+      lr: [0.1, 0.2]
+      model: [{depth: 1}, small]
+    cmd: echo ${key} ${item.lr} > grid_${key}.txt
+    outs:
+      - grid_${key}.txt
+"""},
+    "external_dep": {"yaml": """
+stages:
+  norm:
+    cmd: tr a-z A-Z < ../dcp/norm_data/x.csv > norm.csv
+    deps:
+      - ../dcp/norm_data/x.csv
+    outs: [norm.csv]
+""", "outside": {"dcp/norm_data/x.csv": "a,b\n1,2\n"}, "change": ("../dcp/norm_data/x.csv", "a,b\n3,4\n"),
+        "rerun": ["norm"]},
     "cmd_dict_unpacking_and_escapes": {"yaml": """
 vars:
   - args: {lr: 0.1, fast: true, slow: false, name: two words, sizes: [1, 2], nested: {depth: 3}}

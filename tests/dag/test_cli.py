@@ -32,4 +32,4 @@ def test_params_shows_overrides(ws):
 
 def test_each_item_logs_to_its_own_file(ws):
     a2f(ws, "run", check=True)
-    assert sorted(p.name for p in (ws / "logs").iterdir()) == ["copy-a.log", "copy-b.log", "report.log", "summary.log"]
+    assert sorted(p.name for p in (ws / "logs").iterdir()) == ["copy@a.log", "copy@b.log", "report.log", "summary.log"]

@@ -33,6 +33,9 @@ def _workspace(root: Path, name: str) -> Path:
     for rel, text in {**INPUTS, **feature.get("files", {})}.items():
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         (root / rel).write_text(text)
+    for rel, text in feature.get("outside", {}).items():  # beside the workspace: DVC's external deps
+        (root.parent / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root.parent / rel).write_text(text)
     if feature["yaml"] is not None:
         (root / "dvc.yaml").write_text(textwrap.dedent(feature["yaml"]).lstrip())
     (root / ".dvc").mkdir(exist_ok=True)  # a repository's root, as `dvc init` leaves it (a2f only looks for it)

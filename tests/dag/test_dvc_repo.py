@@ -70,11 +70,25 @@ def test_notes_are_said_once_naming_the_first_file(repo):
     assert status.count("outs option 'cache' kept and ignored") == 1
 
 
-def test_a_path_out_of_the_repository_names_the_file_and_stage(repo):
-    (repo / "sub" / "dvc.yaml").write_text(SUB.replace("[../base.txt]", "[../../base.txt]"))
+def test_an_out_of_the_repository_names_the_file_and_stage(repo):
+    (repo / "sub" / "dvc.yaml").write_text(SUB.replace("- used.txt:", "- ../../used.txt:"))
     proc = a2f(repo, "status")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
-    assert "sub/dvc.yaml: stage 'use': key 'deps': '../../base.txt' is outside the workspace" in proc.stderr
+    assert "sub/dvc.yaml: stage 'use': key 'outs': '../../used.txt' is outside the workspace" in proc.stderr
+
+
+def test_a_whole_workspace_out_names_the_dvc_yaml_not_pipelines_yaml(repo):
+    (repo / "sub" / "dvc.yaml").write_text(SUB.replace("- used.txt:", "- ..:"))
+    proc = a2f(repo, "status")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "a2f: error: sub/dvc.yaml: stage 'use': key 'outs': path '.' is the whole workspace" in proc.stderr
+
+
+def test_a_missing_dep_names_the_dvc_yaml_not_pipelines_yaml(repo):
+    (repo / "sub" / "dvc.yaml").write_text(SUB.replace("[../base.txt]", "[../base.txt, ../nowhere.txt]"))
+    proc = a2f(repo, "run")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "a2f: error: sub/dvc.yaml: stage 'use': key 'deps': 'nowhere.txt' does not exist" in proc.stderr
 
 
 def test_a_sub_folder_taken_for_the_workspace_says_where_to_run(repo):

@@ -63,3 +63,12 @@ def test_anchors_and_merge_keys_of_moderate_size_still_load(ws):
     (ws / "params.yaml").write_text(PARAMS + "base: &base {lr: 0.1, depth: 2}\nrun: {<<: *base, depth: 3}\n")
     proc = a2f_bounded(ws, "params")
     assert proc.returncode == 0 and "run:\n  lr: 0.1\n  depth: 3" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_vars_doubling_through_interpolation_is_one_line(tmp_path):
+    steps = "".join(f"  - v{i + 1}: ${{v{i}}}${{v{i}}}\n" for i in range(40))
+    (tmp_path / ".dvc").mkdir()
+    (tmp_path / "dvc.yaml").write_text(f"vars:\n  - v0: abcdefghijklmnop\n{steps}stages:\n  s:\n    cmd: echo ${{v40}}\n")
+    proc = a2f_bounded(tmp_path, "status")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.startswith("a2f: error: dvc.yaml: key 'vars': ") and "interpolates to more than" in proc.stderr
