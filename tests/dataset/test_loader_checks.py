@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
-import threading
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -60,34 +60,40 @@ def test_newer_schema_is_refused(shards):
         load_takes(shards, ["F1"], "train")
 
 
+SWAP = """import os, shutil, sys
+while True:
+    for name in ("bad", "good"):
+        shutil.copyfile(os.path.join(sys.argv[1], name), sys.argv[2] + ".tmp")
+        os.replace(sys.argv[2] + ".tmp", sys.argv[2])
+"""
+
+
 def test_a_part_replaced_while_loading_is_never_loaded_unchecked(shards, tmp_path):
-    """Another process swaps the part file between its checked content and other content while takes load (with a
-    cache, which must never be filled from unchecked bytes): every load returns the checked content or is refused."""
-    other = write_tiny_shards(tmp_path / "other", subsets=("F1",), seed=1)
-    good, bad = (shards / PART).read_bytes(), (other / PART).read_bytes()
+    """Another process swaps the part file between its checked content and an edited copy of the same size while
+    takes load (with a cache, which must never be filled from unchecked bytes): every load returns the checked
+    content or is refused for its sha256, never parsed from other bytes."""
+    good = (shards / PART).read_bytes()
+    bad = bytearray(good)
+    for at in range(len(bad) // 8, len(bad) * 7 // 8, len(bad) // 8):  # edits in every column's pages
+        bad[at] ^= 0xFF
+    (tmp_path / "good").write_bytes(good)
+    (tmp_path / "bad").write_bytes(bytes(bad))
     expected = load_takes(shards, ["F1"], "train")
-    stop = threading.Event()
-
-    def swap() -> None:
-        tmp = shards / PART.replace("part-00000", ".swap")
-        while not stop.is_set():
-            for data in (bad, good):
-                tmp.write_bytes(data)
-                os.replace(tmp, shards / PART)
-
-    swapper = threading.Thread(target=swap)
-    swapper.start()
+    swapper = subprocess.Popen([sys.executable, "-c", SWAP, str(tmp_path), str(shards / PART)])
     loaded = 0
     try:
-        for i in range(80):
+        for i in range(100):
             try:
                 got = load_takes(shards, ["F1"], "train", cache=tmp_path / f"cache{i}")
-            except ValueError:
+            except ValueError as exc:
+                if "sha256 differs" not in str(exc):
+                    raise
                 continue
             loaded += 1
             assert [t.take for t in got] == [t.take for t in expected]
-            assert all(np.array_equal(a.features, b.features) for a, b in zip(got, expected)), f"load {i}: unchecked bytes"
+            assert all(np.array_equal(getattr(a, n), getattr(b, n)) for a, b in zip(got, expected)
+                       for n in ("features", "targets", "mask", "valid")), f"load {i}: unchecked bytes"
     finally:
-        stop.set()
-        swapper.join()
+        swapper.kill()
+        swapper.wait()
     assert loaded  # some loads ran while the checked content was in place
