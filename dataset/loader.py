@@ -86,10 +86,11 @@ class _Store:
         from pyarrow import fs
 
         try:
-            if self.fs.get_file_info(f"{self.base}/{rel}").type != fs.FileType.File:
+            info = self.fs.get_file_info(f"{self.base}/{rel}")
+            if info.type != fs.FileType.File:
                 raise FileNotFoundError(rel)
-            with self.fs.open_input_stream(f"{self.base}/{rel}") as fh:
-                return fh.read(limit + 1)
+            with self.fs.open_input_stream(f"{self.base}/{rel}") as fh:  # no buffer beyond what the file holds
+                return fh.read(min(limit, info.size if info.size is not None else limit) + 1)
         except FileNotFoundError:
             raise
         except OSError as exc:

@@ -160,7 +160,7 @@ def _open_regular(path: Path):
 def _read_regular(path: Path, limit: int) -> bytes:
     """At most `limit` + 1 bytes of a regular file (see _open_regular)."""
     with _open_regular(path) as fh:
-        return fh.read(limit + 1)
+        return fh.read(min(limit, os.fstat(fh.fileno()).st_size) + 1)
 
 
 def _local_parts(shards: Path) -> tuple[dict, list[tuple[str, str, int]]]:
