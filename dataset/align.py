@@ -152,8 +152,10 @@ def _audio_bound(imported: Path, take_s: float) -> float:
     from .duration import longest_partner
     from .importer import ImportOptions
 
+    from capture.records import read_json
+
     try:
-        checked = float(json.loads((imported / "import_report.json").read_text(encoding="utf-8")).get("audio_seconds") or 0)
+        checked = float(read_json(imported / "import_report.json").get("audio_seconds") or 0)
     except (OSError, ValueError, AttributeError, TypeError):
         checked = 0.0
     if checked > 0:

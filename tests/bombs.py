@@ -160,11 +160,12 @@ print(json.dumps({"rc": rc, "stdout": out, "stderr": err, "seconds": seconds, "p
 """
 
 
-def measure(args: list[str], timeout: float = 120, address_space: int | None = None, env: dict | None = None) -> dict:
+def measure(args: list[str], timeout: float = 120, address_space: int | None = None, env: dict | None = None,
+            cwd: Path | None = None) -> dict:
     """Run `args` under a small wrapper process (its only child): exit code, output, seconds and peak RSS in kB.
 
     `address_space` caps the command's virtual memory (RLIMIT_AS), so a bomb that gets through fails fast
-    instead of eating the machine."""
+    instead of eating the machine. Run from `cwd` (`python -m` puts it first on the path)."""
     import json
     import resource
     import subprocess
@@ -175,7 +176,7 @@ def measure(args: list[str], timeout: float = 120, address_space: int | None = N
             resource.setrlimit(resource.RLIMIT_AS, (address_space, address_space))
 
     proc = subprocess.run([sys.executable, "-c", _WRAPPER, str(timeout), *args], capture_output=True, text=True,
-                          timeout=timeout + 30, env=env, preexec_fn=limit)
+                          timeout=timeout + 30, env=env, preexec_fn=limit, cwd=cwd)
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     text = (result["stdout"] + result["stderr"]).strip()
     result["lines"] = text.splitlines()
