@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import fcntl
+import os
 import shutil
 import sys
 import time
@@ -80,6 +82,26 @@ def _labels(args: argparse.Namespace) -> dict[str, str]:
     return labels
 
 
+def _claim(out: Path) -> int:
+    """Take `out` (absent or an empty folder) for this capture alone: an flock on the folder, held until the process
+    ends, so a second capture of the same take started at the same moment is refused instead of writing into it."""
+    from dag.errors import UserError
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not an empty folder", code=2)
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise UserError(f"--out {out}: another a2f capture is writing this take", code=3) from None
+    if any(out.iterdir()):
+        os.close(fd)
+        raise UserError(f"--out {out}: exists and is not an empty folder", code=2)
+    return fd  # kept open (and locked) for the rest of the command
+
+
 def cmd_capture(args: argparse.Namespace) -> int:
     """`a2f capture`: replay a recorded fixture, record from a camera, or recover a killed take."""
     from dag.errors import UserError
@@ -113,7 +135,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
             Session.read(fixture)  # validate before anything is written
         except SessionError as exc:
             raise UserError(str(exc), code=2) from None
-        out.mkdir(parents=True, exist_ok=True)
+        _claim(out)
         try:
             session = replay_take(fixture, out, crash_safe=True, speed=1.0 if args.realtime else None, labels=labels)
         except SessionError as exc:
@@ -132,7 +154,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     if not args.subset:
         raise UserError("--subset is required for a live capture (the data set the take belongs to)", code=2)
-    out.mkdir(parents=True, exist_ok=True)
+    _claim(out)
     try:
         session = capture_live(out, device, seconds=args.seconds, subset=labels["subset"],
                                actor=labels.get("actor_id", labels["subset"]), take=labels.get("take_id", out.name),

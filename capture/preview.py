@@ -9,6 +9,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from dag.escape import video_text
+
 from . import rig, wav
 from .session import Session, SessionError
 
@@ -24,7 +26,7 @@ def curves_panel(table: pd.DataFrame, t: float, names: list[str], window_s: floa
     part = table[(table["timestamp"] >= lo) & (table["timestamp"] <= hi)]
     cv2.line(img, (W_PANEL // 2, 0), (W_PANEL // 2, H), (90, 90, 90), 1)
     for k, (name, colour) in enumerate(zip(names, COLOURS)):
-        cv2.putText(img, name, (4, 14 + 13 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, colour, 1, cv2.LINE_AA)
+        cv2.putText(img, video_text(name), (4, 14 + 13 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, colour, 1, cv2.LINE_AA)
         if len(part) < 2:
             continue
         x = ((part["timestamp"].to_numpy() - lo) / window_s * (W_PANEL - 1)).astype(np.int32)
@@ -78,7 +80,7 @@ def render_preview(folder: Path, out: Path) -> int:
                 cv2.applyColorMap(cv2.convertScaleAbs(d, alpha=255 / 800), cv2.COLORMAP_TURBO), (W_PANEL, H),
                 interpolation=cv2.INTER_NEAREST)
             frame = np.concatenate([cv2.resize(colour, (W_PANEL, H)), dimg, curves_panel(table, ts, names)], axis=1)
-            cv2.putText(frame, f"{session.subset}/{session.take_id} seq {seq}", (4, H - 6), cv2.FONT_HERSHEY_SIMPLEX,
+            cv2.putText(frame, video_text(f"{session.subset}/{session.take_id} seq {seq}"), (4, H - 6), cv2.FONT_HERSHEY_SIMPLEX,
                         0.4, (255, 255, 255), 1, cv2.LINE_AA)
             writer.send(np.ascontiguousarray(frame[:, :, ::-1]))
             count += 1

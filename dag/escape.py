@@ -39,6 +39,11 @@ def plot_text(text: Any) -> str:
     return visible(text)
 
 
+def video_text(text: Any) -> str:
+    """Text burnt into video frames (OpenCV's Hershey fonts draw ASCII only): visible, non-ASCII as `\\u....` escapes."""
+    return visible(text).encode("ascii", "backslashreplace").decode("ascii")
+
+
 def plain_figure(fig) -> None:
     """Turn mathtext parsing off on every text of a matplotlib figure: user strings are drawn as given, never parsed."""
     from matplotlib.text import Text

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dag.escape import file_part, md, plain_figure, plot_text
+from dag.escape import file_part, md, plain_figure, plot_text, video_text
 from dataset.loader import TakeArrays
 
 from .evaluate import PAPER_TABLE1, SETS, label, row_order
@@ -214,7 +214,7 @@ def preview(kept: dict, report: dict, aligned: Path, out: Path, seconds: float =
             truth = render_rgb(take.targets[k], head)
             pred = render_rgb(info["preds"][best][k] * 100, head)
             cv2.putText(truth, "truth", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-            cv2.putText(pred, label(best), (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+            cv2.putText(pred, video_text(label(best)), (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
             writer.send(np.ascontiguousarray(np.concatenate([truth, pred], axis=1)[:, :, ::-1]))
         writer.close()
     return path

@@ -185,3 +185,23 @@ def test_recordings_of_the_same_frames_are_the_same_bytes(recorded, tmp_path):
         names = sorted(p.name for p in first.iterdir())
         assert names == sorted(p.name for p in second.iterdir()) and "depth.mcap" in names
         assert [n for n in names if (first / n).read_bytes() != (second / n).read_bytes()] == []
+
+
+def test_a_take_being_captured_is_refused_to_a_second_capture(recorded, tmp_path):
+    """Two captures of one take at once: the one that finds the folder held (flock, as a running capture holds it)
+    is refused in one line and writes nothing; the take folder stays the first one's."""
+    import fcntl
+    import os
+
+    _, fixture, _, _ = recorded
+    out = tmp_path / "take"
+    out.mkdir()
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # the first capture, still writing (nothing in the folder yet)
+    try:
+        proc = a2f(tmp_path, "capture", "--replay", str(fixture), "--out", str(out))
+    finally:
+        os.close(fd)
+    assert proc.returncode == 3 and "another a2f capture is writing this take" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not any(out.iterdir())
+    assert a2f(tmp_path, "capture", "--replay", str(fixture), "--out", str(out)).returncode == 0
