@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import InputError, UserError, one_line
+from .errors import InputError, UserError, one_line, printable
 
 TEMPLATES = Path(__file__).parent / "templates"
 
@@ -69,7 +69,7 @@ def _print_status(verdicts, verb: str) -> None:
         return
     for v in verdicts:
         tag = " (maybe)" if v.maybe else ""
-        print(f"{v.item.id}{tag}: {'; '.join(v.reasons)}")
+        print(printable(f"{v.item.id}{tag}: {'; '.join(v.reasons)}"))  # names and paths escaped: one line each
     sure = sum(1 for v in verdicts if not v.maybe)
     print(f"{sure} item(s) {verb}, {len(verdicts) - sure} more if upstream outputs change")
 
@@ -81,7 +81,7 @@ def cmd_status(args: argparse.Namespace) -> int:
     notes: list[str] = []
     verdicts = status(_workspace(args), _run_opts(args), notes)
     for note in notes:
-        print(f"note: {note}")
+        print(printable(f"note: {note}"))
     _print_status(verdicts, "stale")
     return 0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .errors import SpecError
+from .errors import SpecError, printable
 from .spec import PIPELINE_FILE, Pipeline, StageDef
 
 
@@ -186,7 +186,7 @@ def render_text(pipeline: Pipeline, graph: Graph) -> str:
                    "call": f" [foreach call {stage.foreach.pattern}]",
                    "resolved": f" [foreach {len(stage.foreach.values)}]"}[stage.foreach.kind]
         needs = ", ".join(sorted(graph.upstream[name])) or "-"
-        lines.append(f"{name}{fan}  <- {needs}")
+        lines.append(printable(f"{name}{fan}  <- {needs}"))  # one line a stage, whatever its name holds
     return "\n".join(lines)
 
 
@@ -206,7 +206,7 @@ def item_needs(pipeline: Pipeline, graph: Graph) -> dict[str, set[str]]:
 def render_items(pipeline: Pipeline, graph: Graph) -> str:
     """The item-level graph as text, one item a line with what it needs (DVC's stage instances, for dvc.yaml)."""
     needs = item_needs(pipeline, graph)
-    return "\n".join(f"{item}  <- {', '.join(sorted(up)) or '-'}" for item, up in needs.items())
+    return "\n".join(printable(f"{item}  <- {', '.join(sorted(up)) or '-'}") for item, up in needs.items())
 
 
 def render_mermaid(graph: Graph) -> str:

@@ -9,6 +9,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
+from .errors import printable
+
 
 def fmt_seconds(s: float) -> str:
     """Short human duration."""
@@ -60,7 +62,12 @@ class Console:
         self.stream.flush()
 
     def info(self, text: str) -> None:
-        """A plain line."""
+        """A plain line (whatever names it holds shown escaped, so that it stays one line)."""
+        with self._lock:
+            self._write(printable(text))
+
+    def block(self, text: str) -> None:
+        """Lines made by this console (the timing table), whose names are escaped already."""
         with self._lock:
             self._write(text)
 
@@ -72,7 +79,7 @@ class Console:
             st.start = time.monotonic()
             if to_run:
                 extra = f" ({st.up_to_date} up to date)" if st.up_to_date else ""
-                self._write(f"stage {name}: {to_run} to run{extra}")
+                self._write(f"stage {printable(name)}: {to_run} to run{extra}")
 
     def item_begin(self, stage: str, item_id: str, reason: str) -> None:
         """An item starts running."""
@@ -80,7 +87,7 @@ class Console:
             st = self.stats[stage]
             st.running[item_id] = {"t0": time.monotonic()}
             if not self.tty:
-                self._write(f"  {item_id}: running ({reason})")
+                self._write(printable(f"  {item_id}: running ({reason})"))
             self._draw()
 
     def item_progress(self, stage: str, item_id: str, event: dict[str, Any]) -> None:
@@ -90,7 +97,7 @@ class Console:
             if st is None or item_id not in st.running:
                 return
             if "warning" in event:
-                self._write(f"  {item_id}: warning: {event['warning']}")
+                self._write(printable(f"  {item_id}: warning: {event['warning']}"))
                 self._draw()
                 return
             st.running[item_id].update(event)
@@ -118,8 +125,9 @@ class Console:
             elapsed = time.monotonic() - (st.start or time.monotonic())
             rate = done / elapsed if elapsed > 0 else 0.0
             eta = (todo - done) / rate if rate > 0 else 0.0
-            status = self._paint("done", "32") if ok else self._paint(f"FAILED: {error}", "31") + (f" (log: {log})" if log else "")
-            self._write(f"  [{done}/{todo}] {item_id} {status} in {fmt_seconds(took)}"
+            status = self._paint("done", "32") if ok else self._paint(printable(f"FAILED: {error}"), "31") + (
+                printable(f" (log: {log})") if log else "")
+            self._write(f"  [{done}/{todo}] {printable(item_id)} {status} in {fmt_seconds(took)}"
                         + (f" | {rate:.2f} items/s, ETA {fmt_seconds(eta)}" if ok and todo - done > 0 else ""))
             self._draw()
 
@@ -133,7 +141,7 @@ class Console:
         return f"\033[{code}m{text}\033[0m" if self.color else text
 
     def _item_text(self, item_id: str, info: dict[str, Any]) -> str:
-        text = item_id
+        text = printable(item_id)
         if "done" in info:
             done, total, unit = info["done"], info.get("total"), info.get("unit", "it")
             elapsed = max(time.monotonic() - info["t0"], 1e-9)
@@ -172,7 +180,7 @@ class Console:
             if st is None:
                 continue
             took = (st.end or time.monotonic()) - (st.start or time.monotonic())
-            rows.append((name, str(st.total), str(st.ran), str(st.up_to_date), str(st.failed), str(st.removed),
+            rows.append((printable(name), str(st.total), str(st.ran), str(st.up_to_date), str(st.failed), str(st.removed),
                          *((str(st.retried),) if retries else ()), fmt_seconds(took) if st.ran or st.failed else "-",
                          f"{st.peak_rss_mb:.0f} MiB" if st.peak_rss_mb else "-"))
         widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

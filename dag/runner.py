@@ -537,7 +537,7 @@ def run(root: Path, opts: Options, console: Console) -> int:
         job.cache.save()
         mutex.release()
     if any(st.ran or st.failed or st.removed for st in console.stats.values()):
-        console.info(console.table(job.order, time.monotonic() - started))
+        console.block(console.table(job.order, time.monotonic() - started))
     else:
         console.info("Everything is up to date.")
     if job.failures:

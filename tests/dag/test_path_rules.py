@@ -156,3 +156,19 @@ def test_a_link_inside_an_external_dep_folder_is_refused(tmp_path):
 def test_an_external_dep_holding_the_workspace_is_refused(tmp_path):
     ws = _external_ws(tmp_path, "../")
     one_line(a2f(ws, "status"), "dvc.yaml: stage 's': key 'deps': '../' holds the workspace")
+
+
+# ---- names in the console: shown escaped, one line each ----------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["new\nline", "bidi\u202eevil", "tab\there", "del\x7f", "sep\u2028x"])
+def test_stage_names_and_item_keys_are_shown_escaped_in_run_status_and_dag(tmp_path, name):
+    from dag.errors import printable
+
+    ws = dvc_repo(tmp_path / "ws", {name: {"cmd": "echo 1 > one.txt", "outs": ["one.txt"]},
+                                    "s": {"foreach": [name], "do": {"cmd": "echo 2 > two.txt", "outs": ["two.txt"]}}})
+    status = a2f(ws, "status", check=True).stdout
+    run = a2f(ws, "run", check=True).stderr
+    graph = a2f(ws, "dag", "--items", check=True).stdout + a2f(ws, "dag", check=True).stdout
+    for said in (status, run, graph):
+        assert said.replace("\n", "").isprintable(), said
+        assert printable(name) in said and f"s@{printable(name)}" in said, said
