@@ -172,3 +172,14 @@ def test_stage_names_and_item_keys_are_shown_escaped_in_run_status_and_dag(tmp_p
     for said in (status, run, graph):
         assert said.replace("\n", "").isprintable(), said
         assert printable(name) in said and f"s@{printable(name)}" in said, said
+
+
+def test_an_absolute_external_dep_is_hashed_and_a_change_reruns(tmp_path):
+    (tmp_path / "ext").mkdir()
+    (tmp_path / "ext" / "x.txt").write_text("outside\n")
+    dep = str(tmp_path / "ext" / "x.txt")
+    ws = dvc_repo(tmp_path / "ws", {"s": {"cmd": f"cat {dep} > o.txt", "deps": [dep], "outs": ["o.txt"]}})
+    a2f(ws, "run", check=True)
+    assert (ws / "o.txt").read_text() == "outside\n"
+    (tmp_path / "ext" / "x.txt").write_text("changed\n")
+    assert f"dep {dep} changed" in a2f(ws, "status", check=True).stdout
