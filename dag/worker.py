@@ -7,6 +7,7 @@ import importlib
 import logging
 import os
 import signal
+import stat
 import subprocess
 import sys
 import traceback
@@ -125,13 +126,35 @@ def _report(item_id: str):
     return send
 
 
+def _open_log(path: str) -> tuple[int | None, str]:
+    """The item's log opened for writing (a descriptor), never through a link nor into a FIFO planted in its place;
+    else None and why."""
+    folder = os.path.dirname(path)
+    shown = os.path.join(os.path.basename(folder), os.path.basename(path))
+    if os.path.islink(folder):
+        return None, f"{folder}: a symlink: a2f writes its logs only inside the workspace"
+    os.makedirs(folder, exist_ok=True)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as exc:
+        return None, f"{shown}: cannot write the log here ({exc.strerror}: a symlink or a FIFO is not followed)"
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        return None, f"{shown}: not a regular file: the log is not written there"
+    os.set_blocking(fd, True)
+    return fd, ""
+
+
 def execute(task: Task) -> Outcome:
     """Run a task with stdout/stderr (fd 1 and 2) sent to its log file."""
-    Path(task.log_path).parent.mkdir(parents=True, exist_ok=True)
+    fd, why = _open_log(task.log_path)
+    if fd is None:
+        return Outcome(task.item_id, False, why)
     saved = os.dup(1), os.dup(2)
     sys.stdout.flush()
     sys.stderr.flush()
-    with open(task.log_path, "w", buffering=1, encoding="utf-8") as log:
+    with open(fd, "w", buffering=1, encoding="utf-8") as log:
         os.dup2(log.fileno(), 1)
         os.dup2(log.fileno(), 2)
         handler = logging.StreamHandler(log)

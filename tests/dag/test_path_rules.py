@@ -183,3 +183,20 @@ def test_an_absolute_external_dep_is_hashed_and_a_change_reruns(tmp_path):
     assert (ws / "o.txt").read_text() == "outside\n"
     (tmp_path / "ext" / "x.txt").write_text("changed\n")
     assert f"dep {dep} changed" in a2f(ws, "status", check=True).stdout
+
+
+@pytest.mark.parametrize("plant", ["link_file", "link_folder", "fifo"])
+def test_a_log_planted_as_a_link_or_fifo_is_never_written_through(tmp_path, plant):
+    target = tmp_path / "victim.txt"
+    target.write_text("keep me\n")
+    ws = dvc_repo(tmp_path / "ws", {"s": {"cmd": "echo ran > ran.txt", "outs": ["ran.txt"]}})
+    if plant == "link_folder":
+        (ws / "logs").symlink_to(tmp_path)
+        (tmp_path / "s.log").write_text("keep me too\n")
+    else:
+        (ws / "logs").mkdir()
+        (ws / "logs" / "s.log").symlink_to(target) if plant == "link_file" else os.mkfifo(ws / "logs" / "s.log")
+    proc = a2f(ws, "run", timeout=60)
+    one_line(proc, "failed: s: ", code=1)
+    assert target.read_text() == "keep me\n" and not (ws / "ran.txt").exists()
+    assert plant != "link_folder" or (tmp_path / "s.log").read_text() == "keep me too\n"
