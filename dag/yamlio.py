@@ -8,6 +8,7 @@ before anything is constructed: each alias counts the full size of what it stand
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 import yaml
@@ -98,12 +99,16 @@ def load(text: str | bytes, source: str, max_bytes: int = MAX_BYTES) -> object:
 
 
 def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES) -> object:
-    """`load` of a file, reading at most `max_bytes` + 1 bytes of it; OSError passes through."""
+    """`load` of a regular file (a FIFO or a device in its place is refused, never waited on), reading at most
+    `max_bytes` + 1 bytes of it; OSError passes through."""
     source = source or path.name
     chunks: list[bytes] = []
     total = 0
-    with open(path, "rb") as fh:
-        if os.fstat(fh.fileno()).st_size > max_bytes:  # refused from its size, before any byte is read
+    with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)), "rb") as fh:
+        st = os.fstat(fh.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{source}: not a regular file (a FIFO, a device or a socket): not read")
+        if st.st_size > max_bytes:  # refused from its size, before any byte is read
             raise InputError(f"{source}: larger than {max_bytes >> 20} MiB")
         while total <= max_bytes and (chunk := fh.read(min(1 << 20, max_bytes + 1 - total))):
             chunks.append(chunk)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import resource
 import subprocess
 import sys
@@ -72,3 +73,14 @@ def test_vars_doubling_through_interpolation_is_one_line(tmp_path):
     proc = a2f_bounded(tmp_path, "status")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert proc.stderr.startswith("a2f: error: dvc.yaml: key 'vars': ") and "interpolates to more than" in proc.stderr
+
+
+def test_a_fifo_or_device_as_a_spec_file_is_one_line(tmp_path):
+    (tmp_path / ".dvc").mkdir()
+    os.mkfifo(tmp_path / "dvc.yaml")
+    proc = a2f_bounded(tmp_path, "status")
+    assert proc.returncode == 2 and proc.stderr == "a2f: error: dvc.yaml: not a regular file (a FIFO, a device or a socket): not read\n"
+    (tmp_path / "dvc.yaml").unlink()
+    (tmp_path / "dvc.yaml").symlink_to("/dev/zero")
+    proc = a2f_bounded(tmp_path, "status")
+    assert proc.returncode == 2 and proc.stderr.startswith("a2f: error: dvc.yaml: not a regular file"), proc.stderr
