@@ -136,7 +136,8 @@ def norm_path(stage: str, key: str, raw: Any, err=_err) -> str:
     return normed + ("/" if trailing else "")
 
 
-STATE = (".a2f", ".git", ".dvc", "logs", "pipelines.lock", PIPELINE_FILE, PARAMS_FILE, "dvc.yaml", "dvc.lock")
+STATE = (".a2f", ".git", ".dvc", "logs", "pipelines.lock", PIPELINE_FILE, PARAMS_FILE, "catalog.yaml", "dvc.yaml",
+         "dvc.lock")  # a2f's state and records, the specifications: never an out, nor inside or around one
 
 
 def out_path(stage: str, key: str, raw: Any, reserved: tuple[str, ...] = STATE, err=_err) -> str:

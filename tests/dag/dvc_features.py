@@ -2,8 +2,8 @@
 
 Each entry: the text of ./dvc.yaml (None: the repository has none at its root), the files the workspace starts
 with (more dvc.yaml files among them: DVC's repository of several pipelines), files beside the workspace (`outside`:
-external deps), and a params or dep change with the stages (instances) DVC reruns after it. Commands use only sh, echo, cat and tr, so that `dvc repro` and `a2f run`
-can both run them.
+external deps), and a params or dep change with the stages (instances) DVC reruns after it. Commands use only sh,
+echo, cat and tr, so that `dvc repro` and `a2f run` can both run them.
 """
 
 from __future__ import annotations

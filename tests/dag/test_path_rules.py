@@ -200,3 +200,9 @@ def test_a_log_planted_as_a_link_or_fifo_is_never_written_through(tmp_path, plan
     one_line(proc, "failed: s: ", code=1)
     assert target.read_text() == "keep me\n" and not (ws / "ran.txt").exists()
     assert plant != "link_folder" or (tmp_path / "s.log").read_text() == "keep me too\n"
+
+
+def test_an_out_over_the_take_catalog_is_refused(ws):
+    text = (ws / "pipelines.yaml").read_text()
+    (ws / "pipelines.yaml").write_text(text + '  bad:\n    cmd: "true"\n    outs: [catalog.yaml]\n')
+    one_line(a2f(ws, "status"), "key 'outs': 'catalog.yaml' would overwrite 'catalog.yaml'")
