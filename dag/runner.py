@@ -538,7 +538,7 @@ def run(root: Path, opts: Options, console: Console) -> int:
         mutex.release()
     if any(st.ran or st.failed or st.removed for st in console.stats.values()):
         console.block(console.table(job.order, time.monotonic() - started))
-    else:
+    elif not job.failures:  # an item refused before it started (a dep that cannot be hashed) is not "up to date"
         console.info("Everything is up to date.")
     if job.failures:
         first = job.failures[0]

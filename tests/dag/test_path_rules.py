@@ -23,10 +23,12 @@ def dvc_repo(root, stages: dict, files: dict | None = None):
 
 
 def one_line(proc, *parts: str, code: int = 2) -> None:
-    """The command failed with `code` in one error line (the last of stderr) holding every part."""
+    """The command failed with `code` in one error line (the last of stderr; a run's progress lines may precede it)
+    holding every part."""
     assert proc.returncode == code, proc.stdout + proc.stderr
     lines = proc.stderr.splitlines()
     assert "Traceback" not in proc.stderr and [i for i, t in enumerate(lines) if "error" in t] == [len(lines) - 1], proc.stderr
+    assert "up to date" not in proc.stderr, proc.stderr
     for part in parts:
         assert part in lines[-1], proc.stderr
 
