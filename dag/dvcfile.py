@@ -18,6 +18,7 @@ from typing import Any
 
 from . import params as P
 from .errors import SpecError
+from .yamlio import read_bounded
 
 DVC_FILE = "dvc.yaml"
 STAGE_KEYS = {"cmd", "deps", "outs", "params", "metrics", "plots", "wdir", "vars", "foreach", "do", "matrix",
@@ -173,8 +174,8 @@ def _read_vars_file(root: Path, spec: str, stage: str, base: str = ".", key: str
         raise _err(stage, key, f"'{rel}': no such file")
     if name.endswith(".json"):
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError) as exc:
+            doc = json.loads(read_bounded(path, rel).decode("utf-8"))
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
             raise _err(stage, key, f"'{rel}': invalid JSON ({str(exc).splitlines()[0]})") from None
     else:
         doc = P.load_yaml(path, rel)

@@ -98,9 +98,9 @@ def load(text: str | bytes, source: str, max_bytes: int = MAX_BYTES) -> object:
         loader.dispose()
 
 
-def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES) -> object:
-    """`load` of a regular file (a FIFO or a device in its place is refused, never waited on), reading at most
-    `max_bytes` + 1 bytes of it; OSError passes through."""
+def read_bounded(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES) -> bytes:
+    """The bytes of a regular file of at most `max_bytes` (a FIFO or a device in its place is refused, never waited
+    on; a larger file refused from its size, and at most `max_bytes` + 1 bytes ever read); OSError passes through."""
     source = source or path.name
     chunks: list[bytes] = []
     total = 0
@@ -113,4 +113,12 @@ def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES)
         while total <= max_bytes and (chunk := fh.read(min(1 << 20, max_bytes + 1 - total))):
             chunks.append(chunk)
             total += len(chunk)
-    return load(b"".join(chunks), source, max_bytes)
+    data = b"".join(chunks)
+    if len(data) > max_bytes:  # grew after the stat
+        raise InputError(f"{source}: larger than {max_bytes >> 20} MiB")
+    return data
+
+
+def load_file(path: Path, source: str | None = None, max_bytes: int = MAX_BYTES) -> object:
+    """`load` of a regular file read through `read_bounded`; OSError passes through."""
+    return load(read_bounded(path, source, max_bytes), source or path.name, max_bytes)

@@ -84,3 +84,17 @@ def test_a_fifo_or_device_as_a_spec_file_is_one_line(tmp_path):
     (tmp_path / "dvc.yaml").symlink_to("/dev/zero")
     proc = a2f_bounded(tmp_path, "status")
     assert proc.returncode == 2 and proc.stderr.startswith("a2f: error: dvc.yaml: not a regular file"), proc.stderr
+
+
+def test_a_dvc_json_vars_file_is_bounded_in_size_and_depth(tmp_path):
+    """JSON vars files of a dvc.yaml: larger than the record bound, or nested past the parser's depth, end in one line."""
+    (tmp_path / "dvc.yaml").write_text("vars:\n  - big.json\nstages:\n  s:\n    cmd: echo hi\n")
+    with open(tmp_path / "big.json", "wb") as fh:  # sparse: 65 MiB of nothing, refused from its size
+        fh.truncate(65 << 20)
+    proc = a2f_bounded(tmp_path, "status")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "big.json" in proc.stderr and "larger than 64 MiB" in proc.stderr, proc.stderr
+    (tmp_path / "big.json").write_text("[" * 200_000 + "]" * 200_000)
+    proc = a2f_bounded(tmp_path, "status")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "big.json" in proc.stderr, proc.stderr
