@@ -37,8 +37,9 @@ def curves_panel(table: pd.DataFrame, t: float, names: list[str], window_s: floa
 
 def _audio_from(folder: Path, session: Session, start: float, seconds: float, out: Path) -> None:
     """The take's audio from capture time `start`, as placed by session.json's stamp, written as 16-bit WAV."""
-    audio, rate = wav.read(folder / session.audio.file)
-    mono = audio.mean(axis=1)
+    span = max(session.capture_end - session.audio.first_sample_time, 0.0)
+    # mono from the start, and no longer than the take allows (import's default tolerance: 5 s or 10 %)
+    mono, rate = wav.read_mono(folder / session.audio.file, max_seconds=span + max(5.0, 0.1 * span))
     skip = int(round((start - session.audio.first_sample_time) * rate))
     n = int(seconds * rate)
     clip = np.zeros(n, np.float32)

@@ -18,6 +18,7 @@ from typing import Any
 
 from dag import durable
 from dag.errors import InputError, show
+from dag.escape import unprintable
 
 DATA = Path(__file__).parent / "data"
 BUILTIN = ("faceshift51", "arkit52")
@@ -104,7 +105,7 @@ def make(name: str, names: list[str], regions: Any = None, mouth: Any = None, sc
     for i, n in enumerate(clean):
         if not n:
             raise RigError(f"{where}: channel {i + 1} has an empty name")
-        if not n.isprintable():  # a newline or U+2028 splits a CSV header's line, U+202E reverses what follows
+        if unprintable(n):  # a newline or U+2028 splits a CSV header's line, U+202E reverses what follows
             raise RigError(f"{where}: channel {i + 1} {show(n)}: control, format and bidi characters are not allowed in a name")
         if n.lower() in seen:
             raise RigError(f"{where}: channel {i + 1} '{n}' repeats channel {seen[n.lower()] + 1}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import html
 import io
+import unicodedata
 import urllib.parse
 from collections.abc import Iterable
 from typing import Any
@@ -17,6 +18,15 @@ from typing import Any
 from dag.errors import printable
 
 MD_SPECIAL = set("\\`*_[]<>|~&$#!")  # ASCII punctuation that starts Markdown (GFM, math) markup; all escapable with '\'
+
+
+REFUSED_CATEGORIES = ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")  # control, format (bidi, zero-width), surrogate,
+# private, unassigned, line and paragraph separators: never allowed in a name or a reason (spaces such as U+00A0 are)
+
+
+def unprintable(text: str) -> str | None:
+    """The first character of `text` that no name or reason may hold (see REFUSED_CATEGORIES), or None."""
+    return next((c for c in text if unicodedata.category(c) in REFUSED_CATEGORIES), None)
 
 
 def visible(text: Any) -> str:

@@ -288,7 +288,8 @@ class Run:
             stage = self.pipeline.stages[name]
             outs: set[str] = set()
             for entry in self.lock.stages.get(name, {}).values():
-                outs.update(o.get("path") for o in entry.get("outs") or [] if isinstance(o.get("path"), str))
+                outs.update(o.get("path") for o in entry.get("outs") or []
+                            if isinstance(o.get("path"), str) and spec.lock_out_ok(stage, o["path"]))
             if stage.foreach is None or stage.foreach.kind != "glob":
                 for item in spec.expand(self.pipeline, stage):
                     outs.update(item.outs)
@@ -310,7 +311,7 @@ class Run:
             for key in removed_items(self.pipeline, self.lock, name, items):
                 for out in self.lock.get(name, key).get("outs") or []:
                     path = out.get("path")
-                    if isinstance(path, str) and fsutil.inside(self.root, path):
+                    if isinstance(path, str) and fsutil.inside(self.root, path) and spec.lock_out_ok(stage, path):
                         fsutil.remove(self.root / path.rstrip("/"))
                         self.cache.forget(path)
                 self.lock.drop(name, key)
@@ -464,12 +465,12 @@ class Run:
             if not self.inflight:
                 continue
             done, _ = wait(list(self.inflight), timeout=0.5, return_when=FIRST_COMPLETED)
-            if getattr(self.executor, "lost", None):
-                raise ExecutorLost(self.executor.lost)
-            for fut in done:
+            for fut in done:  # finished before a loss was seen: kept
                 verdict, started = self.inflight.pop(fut)
                 outcome = fut.result()
                 self._item_done(verdict, outcome.ok, outcome.error, started, getattr(outcome, "peak_rss_mb", 0.0))
+            if getattr(self.executor, "lost", None):
+                raise ExecutorLost(self.executor.lost)
 
     def abort(self) -> int:
         """Kill running items and put their previous outputs back."""

@@ -152,6 +152,19 @@ def out_path(stage: str, key: str, raw: Any, reserved: tuple[str, ...] = STATE, 
     return path
 
 
+def lock_out_ok(stage: "StageDef", path: str, reserved: tuple[str, ...] = STATE) -> bool:
+    """Whether an out path read from the lock (a record that may come from elsewhere) is one of `stage`'s declared
+    outs or an instance of one of its templates, and clear of a2f's state: the only paths pruning and recovery touch."""
+    bare = path.rstrip("/")
+    if any(bare == k or bare.startswith(k + "/") or k.startswith(bare + "/") for k in reserved):
+        return False
+    for template in stage.outs:
+        pattern = ".+".join(re.escape(part) for part in re.split(r"\$\{[^}]*\}", template.rstrip("/")))
+        if re.fullmatch(pattern, bare):
+            return True
+    return False
+
+
 def item_key(stage: str, key: str, err=_err) -> str:
     """`key`, checked as an item key (see dag.names)."""
     problem = names.key_problem(key)

@@ -11,7 +11,8 @@ import unicodedata
 from pathlib import Path
 
 from dag import durable, yamlio
-from dag.errors import printable
+from dag.errors import InputError, printable
+from dag.escape import unprintable
 
 from . import qa
 
@@ -98,7 +99,7 @@ def with_accept(text: str, accept: dict) -> str:
 def write_accept(root: Path, accept: dict) -> None:
     """Record `accept` in the workspace's params.yaml, checked by reading it back (hold the records lock)."""
     path = root / PARAMS
-    text = path.read_text(encoding="utf-8") if path.is_file() else ""
+    text = _read_params(path) if path.exists() else ""
     new = with_accept(text, accept)
     want = yamlio.load(text, PARAMS) or {}
     if not isinstance(want, dict):
@@ -112,15 +113,21 @@ def write_accept(root: Path, accept: dict) -> None:
     durable.write_text(path, new)
 
 
-def _current(root: Path) -> dict:
-    path = root / PARAMS
-    if not path.is_file():
-        return {}
+def _read_params(path: Path) -> str:
+    """params.yaml's text, read through the bounded reader (a regular file of bounded size, UTF-8)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        return yamlio.read_bounded(path, PARAMS).decode("utf-8")
     except UnicodeDecodeError as exc:
         raise qa.QAError(f"{PARAMS}: not UTF-8 text (byte {exc.start})") from None
-    doc = yamlio.load(text, PARAMS)
+    except InputError as exc:
+        raise qa.QAError(str(exc)) from None
+
+
+def _current(root: Path) -> dict:
+    path = root / PARAMS
+    if not path.exists():
+        return {}
+    doc = yamlio.load(_read_params(path), PARAMS)
     if doc is not None and not isinstance(doc, dict):
         raise qa.QAError(f"{PARAMS}: expected a mapping at the top level")
     gates = qa.Gates.from_params((doc or {}).get("qa"))
@@ -136,7 +143,6 @@ def _failed_now(root: Path, take: str) -> list[str]:
     return [f["gate"] for f in verdicts[take]["failed"]]
 
 
-_REFUSED = ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")  # control, format (bidi, zero-width), surrogate, unassigned, breaks
 MAX_REASON = 500
 
 
@@ -145,7 +151,7 @@ def check_reason(reason: str | None) -> str:
     text = (reason or "").strip()
     if not text:
         raise qa.QAError("qa accept: --reason is required (it is recorded with the acceptance)")
-    bad = next((c for c in text if unicodedata.category(c) in _REFUSED), None)
+    bad = unprintable(text)
     if bad is not None:
         name = unicodedata.name(bad, "a control or undecodable character") if not "\ud800" <= bad <= "\udfff" \
             else "a byte that is not UTF-8"

@@ -31,8 +31,6 @@ import:
   livelink_timecode_fps: 0  # frame rate of Live Link timecodes' FF field; 0 infers it
   max_duration_gap_s: 5.0   # an export's length and its audio's may differ by this much, or by this fraction
   max_duration_gap: 0.1     # of the shorter, whichever is larger; further apart is refused before decoding (README)
-  max_duration_gap_s: 5.0   # an export's length and its audio's may differ by this much, or by this fraction
-  max_duration_gap: 0.1     # of the shorter, whichever is larger; further apart is refused before decoding (README)
 align:
   max_gap_frames: 3         # gaps up to this many frames are interpolated; longer ones are masked
   mouth_lead_s: 0.012       # mouth-opening rate leads speech-energy onsets by this much (see README)

@@ -205,3 +205,13 @@ def test_a_take_being_captured_is_refused_to_a_second_capture(recorded, tmp_path
     assert proc.returncode == 3 and "another a2f capture is writing this take" in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not any(out.iterdir())
     assert a2f(tmp_path, "capture", "--replay", str(fixture), "--out", str(out)).returncode == 0
+
+
+def test_a_rig_may_name_channels_with_non_ascii_spaces_but_not_with_control_characters():
+    """U+00A0 and U+3000 are spaces in real rigs' names (kept); a newline or U+202E is refused."""
+    from capture.rigs import RigError, make
+
+    make("nbsp", ["Jaw\u00a0Open", "Mouth\u3000Close"])
+    for bad in ("Jaw\nOpen", "Jaw\u202eOpen"):
+        with pytest.raises(RigError, match="control, format and bidi"):
+            make("bad", [bad, "MouthClose"])

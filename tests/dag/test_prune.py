@@ -52,3 +52,19 @@ def test_status_and_run_of_one_item_agree_on_removed_items(tmp_path):
     assert "make@b" not in a2f(ws, "status", "make@a", check=True).stdout
     a2f(ws, "run", "make@a", check=True)
     assert (ws / "out" / "b.txt").exists() and _items(ws) == {"a", "b", "c"}
+
+
+def test_a_removed_item_deletes_only_its_declared_outs_whatever_the_lock_says(tmp_path):
+    """The lock is a record that may come from elsewhere: a removed item's entry naming params.yaml, a source
+    folder or another stage's file deletes none of them, only what the stage's out templates describe."""
+    ws = _ws(tmp_path)
+    (ws / "src").mkdir()
+    (ws / "src" / "keep.py").write_text("x = 1\n")
+    doc = yaml.safe_load((ws / "pipelines.lock").read_text())
+    entry = doc["stages"]["make"]["items"]["b"]
+    entry["outs"] = entry["outs"] + [{"path": p, "hash": "0" * 16} for p in ("params.yaml", "src/", "pipelines.yaml")]
+    (ws / "pipelines.lock").write_text(yaml.safe_dump(doc, sort_keys=False))
+    (ws / "params.yaml").write_text("items: [a, c]\n")
+    a2f(ws, "run", check=True)
+    assert not (ws / "out" / "b.txt").exists() and _items(ws) == {"a", "c"}
+    assert (ws / "src" / "keep.py").is_file() and (ws / "params.yaml").is_file() and (ws / "pipelines.yaml").is_file()
