@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import re
-import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -14,13 +13,14 @@ import numpy as np
 from dag import durable
 from dag.mutex import RecordsLock
 
+from capture import wav
 from capture.rigs import BUILTIN, Rig, RigError, read_names, write_rig
 from capture.session import SPLITS, AudioInfo, Counts, Session, check_label
 
 from . import catalog as K
 from . import takerig as R
 from .audio import AudioError
-from .importer import NAMES_FILE, ImportOptions, ImportReport, read_export, sniff
+from .importer import NAMES_FILE, ImportOptions, ImportReport, copy_bounded, read_export, sniff, workspace_options
 from .matrix import MATRIX_SUFFIXES
 from .names import ImportError_
 
@@ -55,7 +55,7 @@ def _check_names(spec: TakeSpec) -> None:
         raise ValueError(f"--face-region {spec.face_region!r}: one of {', '.join(K.REGIONS)}")
 
 
-def _choose_rig(spec: TakeSpec, cat: K.Catalog) -> Rig:
+def _choose_rig(spec: TakeSpec, cat: K.Catalog, opts: ImportOptions) -> Rig:
     """The take's rig: --channel-names (a new rig, or checked against a known one), --rig, the subset's, or the export's kind."""
     declared = cat.subsets.get(spec.subset)
     rig = R.resolve(cat, spec.rig or (declared.rig if declared else None), spec.channel_names, spec.mouth)
@@ -63,7 +63,7 @@ def _choose_rig(spec: TakeSpec, cat: K.Catalog) -> Rig:
         return rig
     if spec.solver.suffix.lower() in MATRIX_SUFFIXES:
         raise RigError(f"{spec.solver}: a matrix export needs its rig (--rig NAME, --channel-names FILE)")
-    fmt, _ = sniff(spec.solver, ImportOptions(), matrix_ok=True)
+    fmt, _ = sniff(spec.solver, opts, matrix_ok=True)
     if fmt == "matrix":
         raise RigError(f"{spec.solver}: no time column: a matrix export needs --rig or --channel-names, and --fps")
     return cat.rig("arkit52" if fmt == "livelink" else "faceshift51")
@@ -85,16 +85,17 @@ def _region(spec: TakeSpec, rig: Rig, report: ImportReport, declared: K.SubsetDe
     return "full"
 
 
-def _read_audio(audio: Path):
-    import soundfile as sf
-
-    try:
-        info = sf.info(str(audio))
-    except (RuntimeError, sf.LibsndfileError) as exc:
-        raise AudioError(f"{audio}: not a readable audio file ({exc})") from None
-    if info.frames == 0:
-        raise AudioError(f"{audio}: no audio samples")
-    return info
+def _check_audio(audio: Path, limit: int) -> wav.Header:
+    """The audio's header, checked before it is copied: readable, within import.max_bytes, and no larger than its
+    header's samples could fill; AudioError naming the file otherwise."""
+    head = wav.header(audio)
+    size = audio.stat().st_size
+    if size > limit:
+        raise AudioError(f"{audio}: {size / 1e9:.1f} GB is more than import.max_bytes ({limit / 1e9:.1f} GB)")
+    if size > head.frames * head.channels * 8 + (1 << 20):  # 64-bit samples and a megabyte of metadata at most
+        raise AudioError(f"{audio}: {size} bytes, more than its header's {head.frames} samples of {head.channels} "
+                         f"channel(s) could hold")
+    return head
 
 
 @dataclass
@@ -106,15 +107,16 @@ class _Checked:
     registers: bool
     table: object
     report: ImportReport
-    info: object
+    info: wav.Header
 
 
-def _check(spec: TakeSpec, cat: K.Catalog) -> _Checked:
-    """Check the export, its rig and the audio against `cat`."""
-    rig = _choose_rig(spec, cat)
+def _check(spec: TakeSpec, cat: K.Catalog, opts: ImportOptions) -> _Checked:
+    """Check the export, its rig and the audio (placed by --audio-offset) against `cat` with the workspace's `opts`."""
+    rig = _choose_rig(spec, cat, opts)
     declared = R.check_subset(cat, spec.subset, rig, spec.actor)
-    table, report = read_export(spec.solver, rig=rig, fps=spec.fps, names_path=spec.channel_names, audio=spec.audio)
-    info = _read_audio(spec.audio)
+    table, report = read_export(spec.solver, opts, rig=rig, fps=spec.fps, names_path=spec.channel_names,
+                                audio=spec.audio, audio_offset_s=spec.audio_offset_s)
+    info = _check_audio(spec.audio, opts.max_bytes)
     region = _region(spec, rig, report, declared)
     R.check_channels(spec.solver, spec.subset, rig, region, report.channels_present)
     decl = K.SubsetDecl(declared.actor if declared else (spec.actor or spec.subset), rig.name, region)
@@ -131,25 +133,26 @@ def add_take(workspace: Path, spec: TakeSpec) -> Path:
     final = workspace / "raw" / spec.subset / take
     if final.exists():
         raise ValueError(f"{final}: a take of that name exists (choose another --take)")
-    limit = ImportOptions().max_bytes
-    if spec.solver.stat().st_size > limit:  # bounded before it is copied
-        raise ImportError_(f"{spec.solver}: more than import.max_bytes ({limit / 1e9:.1f} GB)")
+    opts = workspace_options(workspace)
+    if spec.solver.stat().st_size > opts.max_bytes:  # bounded before it is copied
+        raise ImportError_(f"{spec.solver}: more than import.max_bytes ({opts.max_bytes / 1e9:.1f} GB)")
+    _check_audio(spec.audio, opts.max_bytes)
     with RecordsLock(workspace, f"a2f add-take {spec.subset}/{take}"):
-        _place(final, spec, workspace)
+        _place(final, spec, workspace, opts)
     return final
 
 
-def _place(final: Path, spec: TakeSpec, workspace: Path) -> None:
+def _place(final: Path, spec: TakeSpec, workspace: Path, opts: ImportOptions) -> None:
     """The take folder built aside from copies of the user's files (what is checked is what is kept), the catalog
     written, then the folder placed in one rename, never over another take; a failure at any step leaves the
     catalog and raw/ as they were."""
     undo, new_subset = None, not final.parent.exists()
     try:
         with durable.placing_once(final, theirs_ok=False) as tmp:
-            kept = _copy_in(spec, tmp)
+            kept = _copy_in(spec, tmp, opts.max_bytes)
             cat = K.load(workspace)  # as it is now, under the lock
             try:
-                checked = _check(kept, cat)
+                checked = _check(kept, cat, opts)
             except (ImportError_, AudioError, RigError) as exc:
                 raise _as_given(exc, spec, kept, final) from None
             _write_take(tmp, final.name, spec, kept, checked)
@@ -166,12 +169,13 @@ def _place(final: Path, spec: TakeSpec, workspace: Path) -> None:
         raise
 
 
-def _copy_in(spec: TakeSpec, tmp: Path) -> TakeSpec:
-    """The export, the audio and the channel names copied into the new take folder; the spec naming the copies."""
+def _copy_in(spec: TakeSpec, tmp: Path, limit: int) -> TakeSpec:
+    """The export, the audio (each at most `limit` bytes) and the channel names copied into the new take folder;
+    the spec naming the copies."""
     suffix = spec.solver.suffix.lower() if spec.solver.suffix.lower() in MATRIX_SUFFIXES else ".csv"
     solver, audio = tmp / f"solver{suffix}", tmp / ("audio" + (spec.audio.suffix.lower() or ".wav"))
-    shutil.copyfile(spec.solver, solver)
-    shutil.copyfile(spec.audio, audio)
+    copy_bounded(spec.solver, solver, limit)
+    copy_bounded(spec.audio, audio, limit)
     names = None
     if spec.channel_names is not None:
         names = tmp / NAMES_FILE
@@ -201,7 +205,7 @@ def _write_take(tmp: Path, take_id: str, spec: TakeSpec, kept: TakeSpec, checked
         take_id=take_id, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
         rig=rig.name, split=spec.split, fps=fps, solver=kept.solver.name,
         camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name},
-        audio=AudioInfo(kept.audio.name, int(info.samplerate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
+        audio=AudioInfo(kept.audio.name, int(info.rate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
                         locked=report.format == "matrix"),
         capture_start=float(times[0]), capture_end=float(times[-1]),
         counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",

@@ -148,9 +148,10 @@ def _read_clock(path: Path, samples: int) -> np.ndarray:
 
 def _audio_bound(imported: Path, take_s: float) -> float:
     """The longest audio this take may decode: the length import checked against its export (import_report.json),
-    or, for a table imported without that check, the take's length within import's default tolerance."""
+    or, for a table imported without that check, the take's length within the workspace's import tolerance
+    (params.yaml `import:`; `imported` is imported/SUBSET/TAKE of the workspace)."""
     from .duration import longest_partner
-    from .importer import ImportOptions
+    from .importer import workspace_options
 
     from capture.records import read_json
 
@@ -160,7 +161,7 @@ def _audio_bound(imported: Path, take_s: float) -> float:
         checked = 0.0
     if checked > 0:
         return checked
-    opts = ImportOptions()
+    opts = workspace_options(imported.resolve().parents[2])
     return longest_partner(take_s, opts.max_duration_gap_s, opts.max_duration_gap)
 
 

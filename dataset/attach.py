@@ -4,7 +4,6 @@ with the mapping from the export's clock to the capture clock recorded in sessio
 from __future__ import annotations
 
 import argparse
-import hashlib
 import os
 import shutil
 from pathlib import Path
@@ -18,7 +17,7 @@ from dag.mutex import RecordsLock
 
 from . import catalog as K
 from . import takerig as R
-from .importer import NAMES_FILE, read_export, read_take
+from .importer import NAMES_FILE, ImportOptions, copy_bounded, read_take, workspace_options
 from .matrix import MATRIX_SUFFIXES
 from .names import ImportError_
 
@@ -37,7 +36,9 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
                   fps: float | None = None, channel_names: Path | None = None, rig_name: str | None = None,
                   replace: bool = False) -> Session:
     """Check `export` against the take's subset and rig, then swap in, in one step, the take folder with it (and its
-    names file and rig.json, or none) under the workspace's records lock; checked as import will read it."""
+    names file and rig.json, or none) under the workspace's records lock; the export is copied once into the new
+    folder (within import.max_bytes) and the copy, as import will read it with the workspace's options, is what is
+    checked and kept."""
     with RecordsLock(root, f"a2f attach-solver {take.parent.name}/{take.name}"):
         session = Session.read(take)
         if session.state == "recording":
@@ -49,16 +50,14 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
         rig = _rig(cat, take, session, channel_names, rig_name)
         R.check_subset(cat, session.subset, rig)
         session.rig, session.fps = rig.name, float(fps or session.fps)
-        read_export(export, rig=rig, fps=session.fps, names_path=channel_names, face_region=session.face_region,
-                    audio=take / session.audio.file)  # sizes bounded (by the take's audio) before anything is read whole
-        data = export.read_bytes()
-        suffix = export.suffix.lower() if export.suffix.lower() in MATRIX_SUFFIXES else ".csv"
-        session.solver = f"solver-{hashlib.sha256(data).hexdigest()[:12]}{suffix}"
+        opts = workspace_options(root)
+        time_shift(clock, 0.0, 0.0, 0.0)  # the clock checked before anything is copied
         undo = None
         try:
             with durable.swapping(take) as tmp:
-                _fill(take, tmp, old, data, session.solver, channel_names, rig)
-                table, report = _as_import_reads(tmp, take, session)
+                session.solver = _copy_export(export, tmp, opts)
+                _fill(take, tmp, old, channel_names, rig)
+                table, report = _as_import_reads(tmp, take, export, session, opts, (clock, offset_s))
                 R.check_channels(export, session.subset, rig, session.face_region, report.channels_present)
                 times = table.column("time").to_numpy()
                 session.solver_time_shift_s = round(time_shift(clock, float(times[0]), float(session.capture_start), offset_s), 6)
@@ -84,20 +83,35 @@ def _rig(cat: K.Catalog, take: Path, session: Session, channel_names: Path | Non
     return rig
 
 
-def _as_import_reads(tmp: Path, take: Path, session: Session):
-    """The new folder's export read exactly as `a2f run import` will read it; errors name the take's own path."""
+def _copy_export(export: Path, tmp: Path, opts: ImportOptions) -> str:
+    """`export` copied once into the new take folder, within import.max_bytes, named by its content's hash."""
+    suffix = export.suffix.lower() if export.suffix.lower() in MATRIX_SUFFIXES else ".csv"
+    part = tmp / f".incoming{suffix}"
+    name = f"solver-{copy_bounded(export, part, opts.max_bytes)[:12]}{suffix}"
+    part.rename(tmp / name)
+    return name
+
+
+def _as_import_reads(tmp: Path, take: Path, export: Path, session: Session, opts: ImportOptions,
+                     placed: tuple[str, float]):
+    """The new folder's export read exactly as `a2f run import` will read it once its shift is recorded (the audio
+    placed by --clock and --offset, `placed`); errors name the user's export and the take's own path."""
+    clock, offset_s = placed
+    at = float(session.capture_start) + offset_s if clock == "video" else None
+    if clock == "capture":
+        session.solver_time_shift_s = offset_s  # time_shift's, known before the export is read
     try:
-        return read_take(tmp, session)
+        return read_take(tmp, session, opts, first_frame_at=at)
     except (ImportError_, RigError) as exc:
-        raise type(exc)(str(exc).replace(str(tmp), str(take))) from None
+        raise type(exc)(str(exc).replace(str(tmp / session.solver), str(export)).replace(str(tmp), str(take))) from None
 
 
-def _fill(take: Path, tmp: Path, old: str, data: bytes, name: str, channel_names: Path | None, rig: Rig) -> None:
-    """The new take folder: the take's files (hard links; not its old export, names file or rig.json), the export,
-    the export's names file when given, and rig.json for a rig that is not built in."""
+def _fill(take: Path, tmp: Path, old: str, channel_names: Path | None, rig: Rig) -> None:
+    """The new take folder beside its export: the take's files (hard links; not its old export, names file or
+    rig.json), the export's names file when given, and rig.json for a rig that is not built in."""
     skip = {"session.json", old, NAMES_FILE, RIG_FILE}
     for entry in take.iterdir():
-        if entry.name in skip:
+        if entry.name in skip or (tmp / entry.name).exists():
             continue
         if entry.is_symlink() or not entry.is_file():
             if entry.is_dir() and not entry.is_symlink():
@@ -106,7 +120,6 @@ def _fill(take: Path, tmp: Path, old: str, data: bytes, name: str, channel_names
                 shutil.copy2(entry, tmp / entry.name, follow_symlinks=False)
             continue
         _link(entry, tmp / entry.name)
-    (tmp / name).write_bytes(data)
     if channel_names is not None:
         with open(tmp / NAMES_FILE, "wb") as fh:
             np.save(fh, np.array(read_names(channel_names)))

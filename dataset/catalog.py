@@ -90,7 +90,7 @@ def _merge(cat: Catalog, doc: Any, where: str) -> None:
         cat.subsets[str(name)] = decl
 
 
-def _read_mapping(path: Path) -> dict:
+def read_mapping(path: Path) -> dict:
     """A YAML file's top-level mapping ({} when absent); RigError naming the file when it is not one."""
     if not path.is_file():
         return {}
@@ -106,11 +106,11 @@ def _read_mapping(path: Path) -> dict:
 def load(root: Path, params: dict | None = None) -> Catalog:
     """The catalog of a workspace: params.yaml `catalog:` (read here unless given) and catalog.yaml."""
     if params is None:
-        params = _read_mapping(root / "params.yaml")
+        params = read_mapping(root / "params.yaml")
     cat = Catalog(root)
     _merge(cat, params.get("catalog"), "params.yaml: catalog")
     reg = root / REGISTRY
-    cat.registered = _read_mapping(reg)
+    cat.registered = read_mapping(reg)
     _merge(cat, cat.registered, str(reg))
     for name, decl in cat.subsets.items():
         cat.rig(decl.rig)  # a subset must name a known rig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import codecs
 import csv
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,43 @@ class ImportReport:
     fps_estimate: float = 0.0
     tongue_kept: bool = False
     audio_seconds: float = 0.0  # the audio's length from its header, as checked against the export (0: not checked)
+
+
+def options(params: dict | None, source: str = "params.yaml") -> ImportOptions:
+    """The import's options from a params tree's `import:` block (the stage's and every command's); ImportError_
+    naming `source` and the key for a block that is not a mapping of known keys."""
+    block = (params or {}).get("import") or {}
+    if not isinstance(block, dict):
+        raise ImportError_(f"{source}: key 'import': expected a mapping")
+    known = set(ImportOptions.__dataclass_fields__)
+    unknown = sorted(str(k) for k in block if k not in known)
+    if unknown:
+        raise ImportError_(f"{source}: key 'import.{show(unknown[0])}': unknown (known: {', '.join(sorted(known))})")
+    return ImportOptions(**block)
+
+
+def workspace_options(root: Path) -> ImportOptions:
+    """The import's options of a workspace: its params.yaml `import:` block (read bounded), defaults without one."""
+    from .catalog import read_mapping
+
+    path = root / "params.yaml"
+    return options(read_mapping(path), str(path))
+
+
+def copy_bounded(src: Path, dst: Path, limit: int, shown: Path | None = None) -> str:
+    """Copy at most `limit` bytes of `src` to a new `dst` (read once, the copy is what is checked and kept);
+    ImportError_ naming `shown` (or `src`) when it holds more. The SHA-256 of the bytes copied, in hex."""
+    import hashlib
+
+    done, digest = 0, hashlib.sha256()
+    with open(src, "rb") as fin, open(dst, "xb") as fout:
+        while block := fin.read(min(1 << 20, limit + 1 - done)):
+            done += len(block)
+            if done > limit:
+                raise ImportError_(f"{shown or src}: more than import.max_bytes ({limit / 1e9:.1f} GB)")
+            fout.write(block)
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def sniff(path: Path, opts: ImportOptions, matrix_ok: bool = False) -> tuple[str, list[str]]:
@@ -128,22 +165,25 @@ def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportEr
 
 
 def read_export(path: Path, opts: ImportOptions | None = None, rig: Rig | None = None, fps: float | None = None,
-                names_path: Path | None = None, face_region: str = "full",
-                audio: Path | None = None) -> tuple[pa.Table, ImportReport]:
+                names_path: Path | None = None, face_region: str = "full", audio: Path | None = None,
+                audio_start: float | None = None, audio_offset_s: float = 0.0) -> tuple[pa.Table, ImportReport]:
     """Parse and check one export for `rig` (default faceshift51); the table (values 0-100) and its report.
 
     With `audio`, the export's size is bounded by the audio's length (from its header) before it is decoded,
-    and the two lengths must agree within import.max_duration_gap_s / import.max_duration_gap.
+    and the two must agree within import.max_duration_gap_s / import.max_duration_gap once the audio is placed:
+    its first sample at `audio_start` on the export's clock, or `audio_offset_s` after the export's first frame.
     """
     opts = opts or ImportOptions()
     rig = rig or builtin("faceshift51")
     region = rig.recorded(face_region)
-    length = None if audio is None else AudioLength.of(audio, opts.max_duration_gap_s, opts.max_duration_gap)
+    length = None if audio is None else AudioLength.of(audio, opts.max_duration_gap_s, opts.max_duration_gap,
+                                                       audio_start, audio_offset_s)
+    locked = None if length is None else replace(length, start_s=None, offset_s=0.0)  # frames from its first sample
     if path.suffix.lower() in MATRIX_SUFFIXES:
-        return _read_matrix(path, rig, opts, fps, names_path, region, length)
+        return _read_matrix(path, rig, opts, fps, names_path, region, locked)
     fmt, header = sniff(path, opts, matrix_ok=fps is not None)
     if fmt == "matrix":
-        return _read_matrix(path, rig, opts, fps, names_path, region, length)
+        return _read_matrix(path, rig, opts, fps, names_path, region, locked)
     meta = FACESHIFT_META if fmt == "faceshift" else LIVELINK_META
     _check_width(path, header, rig, meta)
     cmap = map_columns(str(path), header, meta, rig)
@@ -154,7 +194,8 @@ def read_export(path: Path, opts: ImportOptions | None = None, rig: Rig | None =
     lower = {h.strip().lower(): h for h in header}
     t = _times(path, table, fmt, lower, opts)
     if length is not None:
-        length.check(path, float(t[-1] - t[0]) + (float(np.median(np.diff(t))) if n > 1 else 0.0), f"its {n} rows")
+        length.check(path, float(t[-1] - t[0]) + (float(np.median(np.diff(t))) if n > 1 else 0.0), f"its {n} rows",
+                     float(t[0]))
     scale = 100.0 if fmt == "livelink" else 1.0  # Live Link writes 0-1, Faceshift-style 0-100
     cols = list(cmap.channel_cols.items())
     sub = np.stack([table.column(c).to_numpy(zero_copy_only=False) for _, c in cols], axis=1) * scale
@@ -349,16 +390,24 @@ def report_json(report: ImportReport) -> str:
     return json.dumps(asdict(report), indent=2) + "\n"
 
 
-def read_take(take: Path, session, opts: ImportOptions | None = None) -> tuple[pa.Table, ImportReport]:
+def read_take(take: Path, session, opts: ImportOptions | None = None,
+              first_frame_at: float | None = None) -> tuple[pa.Table, ImportReport]:
     """A take folder's export exactly as import reads it (`a2f attach-solver` checks with this too): session.json's
-    export, rig, frame rate and face region, with the take's names file when it has one; no clock shift."""
+    export, rig, frame rate and face region, with the take's names file when it has one; no clock shift. The audio
+    is placed by its first sample against the export's times shifted onto the capture clock, or against
+    `first_frame_at`, the capture time of the export's first frame, where the shift is not yet known."""
     from capture.rigs import for_take
 
     names = take / NAMES_FILE
     audio = take / session.audio.file  # its length bounds the export (align fails a take without audio)
+    first, start, offset = float(session.audio.first_sample_time), None, 0.0
+    if first_frame_at is not None:
+        offset = first - first_frame_at
+    elif not session.audio.locked:
+        start = first - float(session.solver_time_shift_s or 0)
     return read_export(take / session.solver, opts, for_take(take, session.rig), fps=session.fps,
                        names_path=names if names.is_file() else None, face_region=session.face_region,
-                       audio=audio if audio.is_file() else None)
+                       audio=audio if audio.is_file() else None, audio_start=start, audio_offset_s=offset)
 
 
 def run(params: dict, ctx) -> None:
@@ -369,7 +418,7 @@ def run(params: dict, ctx) -> None:
 
     take = ctx.deps[0]
     session = Session.read(take)
-    opts = ImportOptions(**(params.get("import") or {}))
+    opts = options(params)
     table, report = read_take(take, session, opts)
     if session.solver_time_shift_s:  # an export attached to a captured take, on its own clock
         i = table.schema.get_field_index("time")

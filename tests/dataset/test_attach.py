@@ -159,3 +159,32 @@ def test_attach_killed_before_its_swap_leaves_the_take_as_it_was(tmp_path):
                           capture_output=True, timeout=120)
     assert proc.returncode == -9, proc.stderr
     assert {p.name: p.read_bytes() for p in take.iterdir()} == before
+
+
+def _set_import(ws, body):
+    (ws / "params.yaml").write_text((ws / "params.yaml").read_text() + f"\nimport:\n{body}\n")
+
+
+def test_workspace_import_gap_lets_through_an_export_the_default_refuses(live, fixture_take, tmp_path):
+    ws, take = live
+    original = pd.read_csv(fixture_take / "solver.csv")
+    short = tmp_path / "short.csv"
+    original.iloc[:15].to_csv(short, index=False)  # half a second of a 7.6 s audio: 7.1 s apart
+    refused = a2f(ws, "attach-solver", str(take), str(short), "--clock", "capture")
+    assert refused.returncode == 2 and "import.max_duration_gap_s" in refused.stderr, refused.stderr
+    _set_import(ws, "  max_duration_gap_s: 8")
+    proc = a2f(ws, "attach-solver", str(take), str(short), "--clock", "capture")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_export_over_the_workspace_max_bytes_is_refused_and_nothing_is_kept(live, fixture_take):
+    ws, take = live
+    export = fixture_take / "solver.csv"
+    _set_import(ws, f"  max_bytes: {export.stat().st_size - 1}")
+    before = {p.name: p.read_bytes() for p in take.iterdir()}
+    beside = sorted(p.name for p in take.parent.iterdir())
+    proc = a2f(ws, "attach-solver", str(take), str(export), "--clock", "capture")
+    assert proc.returncode == 2 and f"{export}: more than import.max_bytes" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in take.iterdir()} == before
+    assert sorted(p.name for p in take.parent.iterdir()) == beside

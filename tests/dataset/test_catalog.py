@@ -119,3 +119,59 @@ def test_take_is_not_placed_when_the_catalog_cannot_be_written(ws, tmp_path):
     assert proc.returncode == 2 and "catalog.yaml" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (ws / "raw" / "T1" / "a").exists()
 
+
+
+def _csv_take(folder, seed, export_s, audio_s):
+    """A timestamped CSV export of rig toy6 lasting `export_s`, its names file and an audio of `audio_s`."""
+    values, names, _ = write_take(folder / "export", seed, seconds=export_s)
+    _, _, audio = write_take(folder / "audio", seed, seconds=audio_s)
+    rows = np.load(values) * 100
+    header = "timestamp," + ",".join(NAMES)
+    body = "\n".join(f"{i / 30:.6f}," + ",".join(f"{v:.3f}" for v in row) for i, row in enumerate(rows))
+    (folder / "export.csv").write_text(header + "\n" + body + "\n")
+    return folder / "export.csv", names, audio
+
+
+def _add_csv(ws, src, take, *extra):
+    solver, names, audio = src
+    return a2f(ws, "add-take", "--solver", str(solver), "--channel-names", str(names), "--audio", str(audio),
+               "--subset", "T1", "--take", take, "--rig", "toy6", *extra)
+
+
+def test_workspace_import_gap_lets_through_a_take_the_default_refuses(ws, tmp_path):
+    src = _csv_take(tmp_path / "a", 0, 8.0, 14.0)  # 6 s apart: over the default 5 s
+    refused = _add_csv(ws, src, "a")
+    assert refused.returncode == 2 and "import.max_duration_gap_s" in refused.stderr, refused.stderr
+    (ws / "params.yaml").write_text((ws / "params.yaml").read_text() + "\nimport:\n  max_duration_gap_s: 7\n")
+    proc = _add_csv(ws, src, "a")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_audio_pre_roll_with_its_audio_offset_is_accepted(ws, tmp_path):
+    src = _csv_take(tmp_path / "a", 0, 8.0, 14.0)  # the recorder started 6 s before the export's first frame
+    proc = _add_csv(ws, src, "a", "--audio-offset", "-6")
+    assert proc.returncode == 0, proc.stderr
+    assert Session.read(ws / "raw" / "T1" / "a").audio.first_sample_time == pytest.approx(-6.0)
+    a2f(ws, "run", "import", check=True, timeout=300)
+
+
+def _nothing_added(ws):
+    raw = ws / "raw"
+    return not raw.exists() or not any(raw.rglob("*"))
+
+
+def test_audio_over_import_max_bytes_is_refused_before_it_is_copied(ws, tmp_path):
+    values, names, audio = write_take(tmp_path / "a", 0)  # 8 s of 16 kHz PCM: 256 kB; the export 12 kB
+    (ws / "params.yaml").write_text((ws / "params.yaml").read_text() + "\nimport:\n  max_bytes: 100000\n")
+    proc = _add(ws, (values, names, audio), "a", "--rig", "toy6")
+    assert proc.returncode == 2 and f"{audio}: " in proc.stderr and "import.max_bytes" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and _nothing_added(ws)
+
+
+def test_audio_larger_than_its_header_declares_is_refused_before_it_is_copied(ws, tmp_path):
+    values, names, audio = write_take(tmp_path / "a", 0)
+    with open(audio, "ab") as fh:  # a header that lies: 8 s declared, 64 MB more behind it
+        fh.truncate(audio.stat().st_size + (64 << 20))
+    proc = _add(ws, (values, names, audio), "a", "--rig", "toy6")
+    assert proc.returncode == 2 and f"{audio}: " in proc.stderr and "header" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and _nothing_added(ws)
