@@ -13,6 +13,7 @@ import numpy as np
 from capture.rigs import Rig, mapping
 from dataset.loader import TakeArrays, load_takes, read_manifest
 
+from . import motion
 from .trainer import predict_takes, rmse
 
 PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference only)
@@ -22,10 +23,11 @@ PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference onl
     "bilstm_attn_256": {"mean": 0.2891, "F1": 0.1817, "F2": 0.2336, "F3": 0.2819, "F4": 0.3648, "M1": 0.3624, "M2": 0.3104},
     "bilstm_attn_512": {"mean": 0.2883, "F1": 0.1821, "F2": 0.2328, "F3": 0.2798, "F4": 0.3661, "M1": 0.3589, "M2": 0.3098},
 }
-ROW_ORDER = ["hmm", "lstm", "bilstm_attn", "mean_pose"]  # row groups, in Table 1's order; sizes ascending within
-LABELS = {"hmm": "HMM", "lstm": "LSTM", "mean_pose": "mean pose"}
+ROW_ORDER = ["hmm", "ridge", "lstm", "bilstm_attn", "mean_pose"]  # row groups, in Table 1's order; sizes ascending within
+LABELS = {"hmm": "HMM", "ridge": "ridge", "lstm": "LSTM", "mean_pose": "mean pose"}
 SETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the paper's sets come first in a table; any others follow
 MOVING_STD = 0.01  # a channel "moves" on a take set when its truth's std (0-1 scale) is above this
+MOTION_STD = 0.05  # motion_summary's medians are over the channels whose truth std (0-1 scale) is above this
 
 
 def model_key(model_dir: Path) -> str:
@@ -86,6 +88,11 @@ def load_model(model_dir: Path, rig: Rig) -> Model:
 
         hmm = HMMBaseline.load(model_dir / "hmm.npz")
         return Model(key, actor, rig, lambda takes: [np.clip(hmm.predict(t.features[:, : hmm.n_audio]), 0, 1) for t in takes])
+    if (model_dir / "ridge.npz").is_file():
+        from .models.ridge import Ridge
+
+        lin = Ridge.load(model_dir / "ridge.npz")
+        return Model(key, actor, rig, lambda takes: [np.clip(lin.predict(t.features), 0, 1) for t in takes])
     from .infer import Animator
 
     a = Animator.load(model_dir / "best.pt")
@@ -114,11 +121,16 @@ def moving(takes: list[TakeArrays]) -> np.ndarray:
     return rec & (stack.std(axis=0) > MOVING_STD)
 
 
-def _score_set(model: Model, takes: list[TakeArrays], chans: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
+def _score_set(model: Model, takes: list[TakeArrays], chans: np.ndarray) -> tuple[float, dict, dict, dict, np.ndarray]:
+    """RMSE of a model on a set, per moving channel its RMSE and motion statistics, their medians, its first prediction."""
     preds = model.predict(takes)
     width = takes[0].targets.shape[1]
-    per = {model.rig.channels[j]: round(rmse(preds, takes, np.eye(width, dtype=bool)[j]), 5) for j in np.flatnonzero(chans)}
-    return round(rmse(preds, takes), 5), per, preds[0]
+    names = {int(j): model.rig.channels[j] for j in np.flatnonzero(chans)}
+    per = {c: round(rmse(preds, takes, np.eye(width, dtype=bool)[j]), 5) for j, c in names.items()}
+    moves = {c: motion.channel_stats(preds, takes, j) for j, c in names.items()}
+    summary = motion.summary(moves, {c: motion.truth_std(takes, j) for j, c in names.items()}, MOTION_STD)
+    return (round(rmse(preds, takes), 5), per, {c: motion.rounded(v) for c, v in moves.items()}, motion.rounded(summary),
+            preds[0])
 
 
 def _external(models: dict[str, list[Model]], takes: list[TakeArrays], rig: Rig) -> dict[str, float]:
@@ -151,6 +163,8 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
     trained = _models(models, manifest)
     tables: dict[str, dict[str, dict[str, float]]] = {"simulated": {}, "real": {}}
     per_channel: dict[str, dict[str, dict[str, float]]] = {}
+    moving_stats: dict[str, dict[str, dict[str, dict]]] = {}
+    motion_summary: dict[str, dict[str, dict]] = {}
     external: dict[str, dict[str, float]] = {}
     kept: dict = {}
     for subset in _set_order(manifest["subsets"]):
@@ -166,17 +180,24 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
         table = tables["simulated" if rec["simulated"] else "real"]
         chans = moving(takes)
         for m in trained[rec["actor"]]:
-            table.setdefault(m.key, {})[subset], per_channel.setdefault(m.key, {})[subset], first = _score_set(m, takes, chans)
+            score, per, moves, summary, first = _score_set(m, takes, chans)
+            table.setdefault(m.key, {})[subset], per_channel.setdefault(m.key, {})[subset] = score, per
+            moving_stats.setdefault(m.key, {})[subset], motion_summary.setdefault(m.key, {})[subset] = moves, summary
             kept.setdefault(subset, {"take": takes[0], "rig": rig, "preds": {}})["preds"][m.key] = first
     for table in tables.values():
         for row in table.values():
             row["mean"] = round(float(np.mean([v for k, v in row.items() if k != "mean"])), 5)
     report = {"units": "0-1", "models": tables["simulated"], "real": tables["real"],
               "table1": paper_rows(tables["simulated"]), "table1_real": paper_rows(tables["real"]), "per_channel": per_channel,
-              "external": external, "subsets": manifest["subsets"], "splits": manifest["splits"],
+              "motion": moving_stats, "motion_summary": motion_summary, "external": external,
+              "subsets": manifest["subsets"], "splits": manifest["splits"],
               "pinned": manifest.get("pinned", []), "paper_table1_reference": PAPER_TABLE1,
               "note": "RMSE over all valid frames of each set's held-out test takes, on its rig's recorded channels "
-                      "(F sets record the lower face); per_channel lists the channels that move (truth std > 0.01)."}
+                      "(F sets record the lower face); per_channel lists the channels that move (truth std > 0.01). "
+                      "motion gives, for the same channels, Pearson r between prediction and truth and the prediction's "
+                      "std and 99th percentile over the truth's (a timid face has a low RMSE but ratios far below 1); "
+                      "motion_summary their medians over the channels whose truth std > 0.05 "
+                      "(all of per_channel's when none is)."}
     return report, kept
 
 

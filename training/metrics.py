@@ -11,21 +11,32 @@ from dag.errors import InputError
 
 REPORT = "reports/rmse.json"
 TABLES = (("simulated", "models"), ("real", "real"))
+MOTION_STATS = ("r", "std_ratio", "p99_ratio")  # motion_summary's medians (training.motion.STATS)
 
 
 class MetricsError(InputError):
     """A metrics source that cannot be read; the message names it."""
 
 
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def flatten(report: dict) -> dict[tuple[str, str, str], float]:
-    """{(table, model, set): value} from an rmse.json: RMSE of its `models` and `real` tables (full model names)
-    and the counts of its QA summary."""
+    """{(table, model, set): value} from an rmse.json: RMSE of its `models` and `real` tables (full model names),
+    the medians of its motion_summary (("motion", model, "SET stat")) and the counts of its QA summary."""
     out: dict[tuple[str, str, str], float] = {}
     for table, key in TABLES:
         for model, sets in (report.get(key) or {}).items():
             for name, value in (sets or {}).items():
-                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                if _number(value):
                     out[(table, str(model), str(name))] = float(value)
+    for model, sets in (report.get("motion_summary") or {}).items():
+        for name, medians in (sets or {}).items():
+            for stat in MOTION_STATS:
+                value = medians.get(stat) if isinstance(medians, dict) else None
+                if _number(value):
+                    out[("motion", str(model), f"{name} {stat}")] = float(value)
     qa = report.get("qa") or {}
     if qa:  # the QA summary: how many takes there were, passed, were held back (and by which gate)
         out[("qa", "-", "takes")] = int(qa.get("takes", 0))

@@ -9,7 +9,7 @@ import numpy as np
 from dag.escape import file_part, md, plain_figure, plot_text, video_text
 from dataset.loader import TakeArrays
 
-from .evaluate import PAPER_TABLE1, SETS, label, row_order
+from .evaluate import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
 PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen
@@ -47,18 +47,53 @@ def _gain_lines(models: dict) -> list[str]:
                                                    for k, r in sorted(models.items()) if k != "mean_pose") + "."]
 
 
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.4f}"
+
+
+def motion_lines(report: dict, models: dict) -> list[str]:
+    """Per set of a table, each model's median r, std ratio and p99 ratio over the channels that move (motion_summary)."""
+    summary = report.get("motion_summary") or {}
+    rows = [(s, k) for s in _cols(models)[1:] for k in _keys(models) if s in summary.get(k, {})]
+    if not rows:
+        return []
+    lines = [f"### Does the face move? (medians over channels with truth std > {MOTION_STD:g})", "",
+             "| Algorithm | Set | Median r | Std ratio | P99 ratio | Channels |", "|---" * 6 + "|"]
+    for s, k in rows:
+        m = summary[k][s]
+        lines.append(f"| {md(label(k))} | {md(s)} | {_num(m.get('r'))} | {_num(m.get('std_ratio'))} | "
+                     f"{_num(m.get('p99_ratio'))} | {m.get('channels', '-')} |")
+    return lines + ["", "A face that does not move scores r 0 and std ratio 0; the truth's own motion scores 1 and 1.", ""]
+
+
+def _best_motion(report: dict, keys: list[str], subset: str) -> tuple[str, dict] | None:
+    """The real-speech model with the best mean RMSE among `keys`, and its motion statistics on `subset`."""
+    real = report.get("real") or {}
+    scored = [k for k in keys if "mean" in real.get(k, {}) and subset in (report.get("motion") or {}).get(k, {})]
+    if not scored:
+        return None
+    best = min(scored, key=lambda k: real[k]["mean"])
+    return best, report["motion"][best][subset]
+
+
 def per_channel_lines(report: dict, subset: str) -> list[str]:
-    """Per-channel RMSE of the channels that move on a set's test takes, one column per model."""
+    """Per-channel RMSE of the channels that move on a set's test takes, one column per model, then r and std ratio
+    of the model with the best mean RMSE."""
     keys = [k for k in _keys(report["per_channel"]) if subset in report["per_channel"][k]]
     if not keys:
         return []
     chans = list(report["per_channel"][keys[0]][subset])
+    best = _best_motion(report, keys, subset)
+    extra = [f"r, {md(label(best[0]))}", f"std ratio, {md(label(best[0]))}"] if best else []
     lines = [f"### {md(subset)}: channels that move on the test takes", "",
-             "| Channel | " + " | ".join(md(label(k)) for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
+             "| Channel | " + " | ".join([md(label(k)) for k in keys] + extra) + " |", "|---" * (len(keys) + len(extra) + 1) + "|"]
     for ch in chans:
         row = [report["per_channel"][k][subset].get(ch) for k in keys]
-        best = min(v for v in row if v is not None)
-        lines.append(f"| {md(ch)} | " + " | ".join(f"**{v:.4f}**" if v == best else f"{v:.4f}" for v in row) + " |")
+        lo = min(v for v in row if v is not None)
+        cells = [("-" if v is None else f"**{v:.4f}**" if v == lo else f"{v:.4f}") for v in row]
+        if best:
+            cells += [_num(best[1].get(ch, {}).get("r")), _num(best[1].get(ch, {}).get("std_ratio"))]
+        lines.append(f"| {md(ch)} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 
@@ -68,10 +103,10 @@ def markdown(report: dict) -> str:
     if report["models"]:
         lines += ["## Simulated sessions (Table 1's shape)", ""] + table(report["models"]) + _gain_lines(report["models"])
         lines += ["", "F sets record the lower face, M sets the whole face; each set is scored on its recorded channels; "
-                  "sets without test takes are left out.", ""]
+                  "sets without test takes are left out.", ""] + motion_lines(report, report["models"])
     if report.get("real"):
         lines += ["## Real speech (held-out takes, all of each rig's channels)", ""] + table(report["real"])
-        lines += _gain_lines(report["real"]) + [""]
+        lines += _gain_lines(report["real"]) + [""] + motion_lines(report, report["real"])
         for subset in sorted({s for r in report["real"].values() for s in r if s != "mean"}):
             lines += per_channel_lines(report, subset)
     for subset, scores in (report.get("external") or {}).items():

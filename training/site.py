@@ -9,7 +9,7 @@ from typing import Any
 
 from dag.escape import html_text as _e  # every user string on the page goes through it
 
-from .evaluate import PAPER_TABLE1, SETS, label, row_order
+from .evaluate import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
 
 FPS = 30.0
 STYLE = """
@@ -154,6 +154,26 @@ def rmse_table(models: dict, reference: bool = False) -> str:
     return f"<table><thead>{head}</thead><tbody>{''.join(body)}</tbody></table>"
 
 
+def motion_table(report: dict, models: dict) -> str:
+    """Per set of a table, each model's median r, std ratio and p99 ratio over the channels that move (sortable)."""
+    summary = report.get("motion_summary") or {}
+    sets = {c for r in models.values() for c in r if c != "mean"}
+    order = [s for s in SETS if s in sets] + sorted(sets - set(SETS))
+    rows = [(s, k) for s in order for k in row_order(models) if s in summary.get(k, {})]
+    if not rows:
+        return ""
+    head = "<tr><th>algorithm</th><th>set</th><th>median r</th><th>std ratio</th><th>p99 ratio</th><th>channels</th></tr>"
+    body = []
+    for s, k in rows:
+        m = summary[k][s]
+        cells = "".join(f'<td data-v="{_e(m.get(c) if m.get(c) is not None else "")}">'
+                        f'{"-" if m.get(c) is None else _e(f"{m[c]:.4f}")}</td>' for c in ("r", "std_ratio", "p99_ratio"))
+        body.append(f"<tr><td>{_e(label(k))}</td><td>{_e(s)}</td>{cells}<td>{_e(m.get('channels', '-'))}</td></tr>")
+    return (f'<p class="note">Does the face move? Medians over the channels with truth std &gt; {MOTION_STD:g}: '
+            "a face that does not move scores r 0 and std ratio 0, the truth's own motion 1 and 1.</p>"
+            f'<table class="sortable"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
+
+
 def paper_table() -> str:
     """The paper's Table 1 (their data), for reference."""
     head = "<tr><th>algorithm</th><th>Mean</th>" + "".join(f"<th>{s}</th>" for s in SETS) + "</tr>"
@@ -211,8 +231,9 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
                                       'its gate (hover for why), yellow: failed but accepted (a2f qa accept).</p>')
          if verdicts else '<p class="note">No QA verdicts (the pipeline has no qa stage).</p>'),
         ("sync", "Offsets and drift", histograms(verdicts, (qa_doc or {}).get("gates") or {}) if verdicts else ""),
-        ("table1", "Held-out RMSE, simulated sessions (Table 1's shape)", rmse_table(report.get("models") or {})),
-        ("real", "Held-out RMSE, real speech", rmse_table(report.get("real") or {})),
+        ("table1", "Held-out RMSE, simulated sessions (Table 1's shape)",
+         rmse_table(report.get("models") or {}) + motion_table(report, report.get("models") or {})),
+        ("real", "Held-out RMSE, real speech", rmse_table(report.get("real") or {}) + motion_table(report, report.get("real") or {})),
         ("paper", "The paper's Table 1 (their data, for reference)", paper_table()),
         ("channels", "Per-channel RMSE", per_channel(report)),
         ("curves", "Truth against prediction (held-out takes)", _images(out, "curves_*.png", "truth and predictions")),

@@ -8,9 +8,11 @@ import subprocess
 from tests.conftest import a2f
 
 
-def _report(hmm_f1: float) -> dict:
+def _report(hmm_f1: float, hmm_std_ratio: float = 0.4127) -> dict:
     """rmse.json as `evaluate` writes it (the parts metrics reads, with the rest of its shape)."""
     return {"units": "0-1",
+            "motion_summary": {"hmm": {"F1": {"r": 0.61, "std_ratio": hmm_std_ratio, "p99_ratio": None, "channels": 12}},
+                               "bilstm_attn_32": {"FG": {"r": 0.72, "std_ratio": 0.8, "p99_ratio": 0.9, "channels": 40}}},
             "models": {"bilstm_attn_32": {"F1": 0.0402, "M1": 0.0484, "mean": 0.0443},
                        "hmm": {"F1": hmm_f1, "M1": 0.0512, "mean": round((hmm_f1 + 0.0512) / 2, 5)}},
             "real": {"bilstm_attn_32": {"FG": 0.0232, "mean": 0.0232}},
@@ -35,6 +37,19 @@ def test_diff_between_two_run_folders(tmp_path):
     assert {(r["model"], r["set"]) for r in rows} == {("hmm", "F1"), ("hmm", "mean")}
     shown = a2f(new, "metrics", "show", "--format", "md").stdout
     assert "| real | bilstm_attn_32 | FG | 0.0232 |" in shown
+
+
+def test_diff_shows_a_changed_std_ratio_beside_rmse(tmp_path):
+    old = _workspace(tmp_path / "yesterday", _report(0.0513, hmm_std_ratio=0.4127))
+    new = _workspace(tmp_path / "today", _report(0.0513, hmm_std_ratio=0.5502))
+    rows = json.loads(a2f(new, "metrics", "diff", str(old), "--format", "json", "--changed").stdout)
+    assert rows == [{"table": "motion", "model": "hmm", "set": "F1 std_ratio", "old": 0.4127, "new": 0.5502, "delta": 0.1375}]
+    shown = a2f(new, "metrics", "show").stdout.splitlines()
+    motion = [x.split() for x in shown if x.startswith("motion")]
+    assert motion == [["motion", "bilstm_attn_32", "FG", "p99_ratio", "0.9000"], ["motion", "bilstm_attn_32", "FG", "r", "0.7200"],
+                      ["motion", "bilstm_attn_32", "FG", "std_ratio", "0.8000"], ["motion", "hmm", "F1", "r", "0.6100"],
+                      ["motion", "hmm", "F1", "std_ratio", "0.5502"]]  # a null median is left out
+    assert ["simulated", "hmm", "F1", "0.0513"] in [x.split() for x in shown]  # the RMSE keys as they were
 
 
 def test_diff_against_a_git_revision(tmp_path):
