@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import os
 import shutil
 from collections import defaultdict
@@ -178,7 +179,34 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     manifest["pinned"].sort()
     manifest["files"] = dict(sorted(manifest["files"].items()))
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    write_actor_views(out, manifest)
     return manifest
+
+
+ACTORS = "actors"  # shards/actors/<actor>.json: one actor's part of the manifest (what its tune item depends on)
+_ACTOR_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+
+
+def actor_view(manifest: dict, actor: str) -> dict:
+    """One actor's subsets, rig, feature params and files (with their sha256), from a manifest."""
+    subsets = sorted(s for s, rec in manifest["subsets"].items() if rec["actor"] == actor)
+    return {"schema_version": manifest["schema_version"], "actor": actor, "subsets": subsets,
+            "rigs": sorted({manifest["subsets"][s]["rig"] for s in subsets}), "features": manifest["features"],
+            "files": {rel: info for rel, info in manifest["files"].items()
+                      if _partition_subset(rel) in subsets}}
+
+
+def _partition_subset(rel: str) -> str:
+    return rel.split("/", 1)[0].partition("=")[2]
+
+
+def write_actor_views(out: Path, manifest: dict) -> None:
+    """shards/actors/<actor>.json for every actor whose name can be a file name (others cannot be trained)."""
+    folder = out / ACTORS
+    folder.mkdir(exist_ok=True)
+    for actor in sorted({rec["actor"] for rec in manifest["subsets"].values()}):
+        if _ACTOR_FILE.match(actor) and actor not in (".", ".."):
+            (folder / f"{actor}.json").write_text(json.dumps(actor_view(manifest, actor), indent=2) + "\n", encoding="utf-8")
 
 
 def run_shards(params: dict, ctx) -> None:

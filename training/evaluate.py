@@ -219,6 +219,10 @@ def run(params: dict, ctx) -> None:
     qa_doc = read_verdicts(ctx.deps[3]) if len(ctx.deps) > 3 else None
     if qa_doc:
         report["qa"] = qa_doc["summary"]
+    if len(ctx.deps) > 4:  # the tune stage's cross-validated estimates, per actor
+        from .estimates import read_estimates
+
+        report["estimates"] = read_estimates(ctx.deps[4])
     (out / "rmse.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     (out / "rmse.md").write_text(markdown(report), encoding="utf-8")
     plots(report, kept, models, out)

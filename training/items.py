@@ -8,9 +8,9 @@ from typing import Any
 
 from capture.records import read_json
 
-_MODEL = re.compile(r"^(?P<model>mean_pose|hmm|lstm|bilstm_attn)(?:_(?P<hidden>\d+))?$")
+_MODEL = re.compile(r"^(?P<model>mean_pose|hmm|ridge|lstm|bilstm_attn)(?:_(?P<hidden>\d+))?$")
 _ACTOR = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-MODELS_HELP = "mean_pose, hmm, lstm_H, bilstm_attn_H"
+MODELS_HELP = "mean_pose, hmm, ridge, lstm_H, bilstm_attn_H"
 
 
 def parse_item(item: str) -> tuple[str, str, int | None]:

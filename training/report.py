@@ -97,6 +97,31 @@ def per_channel_lines(report: dict, subset: str) -> list[str]:
     return lines + [""]
 
 
+def _gain(cv: dict | None) -> str:
+    if not cv:
+        return "-"
+    return (f"{100 * cv['gain_mean']:.1f} % ± {100 * cv['ratio_std']:.1f} "
+            f"({100 * cv['gain_min']:.1f} to {100 * cv['gain_max']:.1f}, {cv['folds']} folds)")
+
+
+def estimate_lines(estimates: dict) -> list[str]:
+    """The tune stage's cross-validated gains below the mean pose per actor, with what they rest on."""
+    if not estimates:
+        return []
+    lines = ["## Cross-validated estimates (tune stage: folds of each actor's non-test takes, never a test take)", "",
+             "| Actor | Network | Chosen settings | Profile's settings | Trials (pruned) | Takes | Minutes |",
+             "|---|---|---|---|---|---|---|"]
+    notes = []
+    for actor, e in sorted(estimates.items()):
+        lines.append(f"| {md(actor)} | {md(e['model'])} | {_gain(e['cv'])} | {_gain(e['default_cv'])} | "
+                     f"{e['trials']} ({e['pruned']}) | {e['takes']} | {e['minutes']:.1f} |")
+        notes += [f"- {md(actor)}: {md(w)}" for w in e["warnings"]]
+        if e["fixed_by_actor"]:
+            notes.append(f"- {md(actor)}: set by train.actors.{md(actor)}, not searched: {md(', '.join(sorted(e['fixed_by_actor'])))}")
+    return lines + [""] + notes + ["", "The chosen settings' figure is the best of the trials, so it leans optimistic; "
+                                   "the test-take tables above are the held-out check.", ""]
+
+
 def markdown(report: dict) -> str:
     """reports/rmse.md: the simulated Table 1, the real-speech table, per-channel figures, never-trained sets, the paper's."""
     lines = ["# Held-out RMSE (0-1 scale)", ""]
@@ -109,6 +134,7 @@ def markdown(report: dict) -> str:
         lines += _gain_lines(report["real"]) + [""] + motion_lines(report, report["real"])
         for subset in sorted({s for r in report["real"].values() for s in r if s != "mean"}):
             lines += per_channel_lines(report, subset)
+    lines += estimate_lines(report.get("estimates") or {})
     for subset, scores in (report.get("external") or {}).items():
         lines += ["", f"## {md(subset)}: takes never trained on (e.g. a real capture), lower-face channels shared with each model's rig", "",
                   "| Model | RMSE |", "|---|---|"]

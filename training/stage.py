@@ -65,6 +65,8 @@ def _fit_baseline(kind: str, takes: list[TakeArrays], out: Path, channels: np.nd
         mean = np.concatenate([t.targets[t.valid] for t in takes]).mean(axis=0) / 100.0
         np.savez(out / "mean_pose.npz", mean=mean.astype(np.float32), channels=channels)
         return {"model": kind, "frames": int(sum(t.valid.sum() for t in takes))}
+    if kind == "ridge":
+        return _fit_ridge(takes, out, channels, settings)
     from .models.hmm import HMMBaseline
 
     hs = settings.get("hmm") or {}
@@ -76,6 +78,21 @@ def _fit_baseline(kind: str, takes: list[TakeArrays], out: Path, channels: np.nd
                             n_components=int(hs.get("components", 8)), seed=int(settings.get("seed", 0)))
     model.save(out / "hmm.npz", channels)
     return {"model": kind, "states": len(model.startprob)}
+
+
+def _fit_ridge(takes: list[TakeArrays], out: Path, channels: np.ndarray, settings: dict[str, Any]) -> dict:
+    """Ridge regression on a stacked window, its regularisation chosen by folds of the takes."""
+    from .folds import take_folds
+    from .models import ridge
+
+    rs = settings.get("ridge") or {}
+    ids = [t.take for t in takes]
+    folds = take_folds(ids, int(rs.get("folds", 4))) if len(ids) >= 2 else []
+    index = {t: i for i, t in enumerate(ids)}
+    model, table = ridge.fit([t.features for t in takes], [t.targets / 100.0 for t in takes], [t.valid for t in takes],
+                             [[index[t] for t in f] for f in folds], context=int(rs.get("context", 10)))
+    model.save(out / "ridge.npz", channels)
+    return {"model": "ridge", "context": model.context, "alpha": model.alpha, "folds": folds, "cv": table}
 
 
 def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], work: Path,
@@ -169,7 +186,7 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
     channels = np.array(info["rig"]["channels"])
     refit = bool(settings.get("refit"))
     fitted_on = train_takes + val_takes if refit else train_takes
-    if kind in ("mean_pose", "hmm"):
+    if kind in ("mean_pose", "hmm", "ridge"):
         summary = _fit_baseline(kind, fitted_on, out, channels, settings)
     else:
         known = {f.name for f in fields(TrainConfig)}
@@ -192,9 +209,22 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
     return summary
 
 
+def settings_for(params: dict[str, Any], actor: str, tuned: Path | None, log=print) -> dict[str, Any]:
+    """The profile's settings, under what the tune stage chose for the actor, under the actor's own (which win)."""
+    from .tune import chosen, explicit
+
+    found, own = chosen(tuned, actor), explicit(params, actor)
+    if found:
+        log(f"{actor}: settings chosen by the tune stage: {found}")
+    overridden = sorted(k for k in found if k in own and own[k] != found[k])
+    if overridden:
+        log(f"{actor}: train.actors.{actor} sets {', '.join(overridden)}: the actor's settings win over the search")
+    return {**profile(params), **found, **own}
+
+
 def run(params: dict[str, Any], ctx) -> None:
     """Pipeline stage: train one model for one actor on the shards."""
-    settings = profile(params, parse_item(ctx.item)[0])
+    settings = settings_for(params, parse_item(ctx.item)[0], ctx.deps[1] if len(ctx.deps) > 1 else None, ctx.log.info)
 
     from .tensorboard import Board
 

@@ -51,6 +51,17 @@ split:
   seed: 0
   validation: 0.15
   test: 0.2
+tune:                       # per actor, before train: a search scored by cross-validation by take (never a test take)
+  trials: 0                 # the budget: trials per actor (the profile's own settings are trial 0); 0: no search (README: cost)
+  folds: 3                  # k folds of the actor's non-test takes (leave-one-take-out when there are fewer takes)
+  seed: 0
+  model: null               # the network searched (e.g. bilstm_attn_32); null: the profile's first; its choice serves all of the actor's networks
+  pruner: {startup_trials: 1, warmup_epochs: 3}   # a trial whose first fold is worse than the median at an epoch stops
+  space:                    # TrainConfig settings and their ranges; the actor's train.actors settings are never searched
+    lr: {low: 0.0005, high: 0.003, log: true}
+    w2: {choices: [0.0, 0.1]}
+    dropout: {low: 0.0, high: 0.4}
+    input_noise: {low: 0.0, high: 0.4}
 train:
   profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
   # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found
@@ -63,10 +74,10 @@ train:
   profiles:
     demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
            hmm: {states: 12, components: 8, audio_features: 13},
-           models: [bilstm_attn_32, lstm_32, hmm, mean_pose]}  # longest first: items start in this order
+           models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
             hmm: {states: 24, components: 12, audio_features: 13},
-            models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, mean_pose]}
+            models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, ridge, mean_pose]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)
 # Where `a2f run` runs items (flags --executor/--address and A2F_EXECUTOR/A2F_RAY_ADDRESS override this):

@@ -46,17 +46,24 @@ stages:
     deps: [features/, qa/]
     params: [features, split]
     outs: [shards/]
+  tune:
+    desc: per actor, an Optuna search over tune.space scored by cross-validation by take (non-test takes only)
+    call: training.tune:run
+    foreach: {call: "training.tune:tune_items"}
+    deps: ["shards/actors/${item}.json"]
+    params: [tune, train.profile, train.profiles, train.actors]
+    outs: ["tuned/${item}/"]
   train:
     desc: one model per actor and kind (each actor's subsets, as the catalog declares them), early-stopped on validation takes
     call: training.stage:run
     foreach: {call: "training.items:train_items"}
-    deps: [shards/]
+    deps: [shards/, tuned/]
     params: [train.profile, train.profiles, train.actors]
     resources: {cpus: 1, gpus: 0}   # gpus: 1 to place each model on a GPU node (Ray), never changes results
     outs: ["models/${item}/"]
   evaluate:
     desc: held-out RMSE per set and model in Table 1's shape (simulated and real speech apart), plots, loss curves and a preview video
     call: training.evaluate:run
-    deps: [models/, shards/, aligned/, qa/]
+    deps: [models/, shards/, aligned/, qa/, tuned/]
     params: [evaluate]
     outs: [reports/]

@@ -29,9 +29,9 @@ def ws(tmp_path_factory):
 
 
 def test_every_actor_found_trains_and_is_reported(ws):
-    assert sorted(p.name for p in (ws / "models" / "T1").iterdir()) == ["bilstm_attn_32", "hmm", "lstm_32", "mean_pose"]
+    assert sorted(p.name for p in (ws / "models" / "T1").iterdir()) == ["bilstm_attn_32", "hmm", "lstm_32", "mean_pose", "ridge"]
     report = json.loads((ws / "reports" / "rmse.json").read_text())
-    assert report["models"] == {} and set(report["real"]) == {"bilstm_attn_32", "hmm", "lstm_32", "mean_pose"}
+    assert report["models"] == {} and set(report["real"]) == {"bilstm_attn_32", "hmm", "lstm_32", "mean_pose", "ridge"}
     assert all("T1" in row for row in report["real"].values())
     md = (ws / "reports" / "rmse.md").read_text()
     assert "## Real speech" in md and "| Algorithm | Mean | T1 |" in md and "channels that move" in md

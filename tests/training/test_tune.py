@@ -1,0 +1,128 @@
+"""The tune stage: folds by take that never hold a test take, a search on a tiny space, per-actor reruns."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from dataset.shard import write_actor_views
+from tests.conftest import a2f
+from tests.rig_takes import write_take
+from tests.training.conftest import write_tiny_shards
+from training.folds import take_folds
+from training.space import parse_space
+from training.stage import settings_for
+from training.tune import _actor_takes
+
+TINY_TUNE = {"trials": 2, "folds": 2, "seed": 0, "model": "bilstm_attn_8", "pruner": {"startup_trials": 1, "warmup_epochs": 1},
+             "space": {"lr": {"low": 0.001, "high": 0.01, "log": True}, "dropout": {"choices": [0.0, 0.2]}}}
+TINY = {"epochs": 1, "lr": 0.003, "batch_runs": 4, "run_length": 25, "w2": 0.0, "patience": 8, "seed": 0, "threads": 1,
+        "window": 16, "hmm": {"states": 4, "components": 2, "audio_features": 13}, "models": ["bilstm_attn_8", "mean_pose"]}
+
+
+def test_folds_hold_out_every_non_test_take_once_and_never_a_test_take(tmp_path):
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1", "F2"), frames=60)
+    manifest = json.loads((shards / "_manifest.json").read_text())
+    write_actor_views(shards, manifest)
+    takes, view = _actor_takes(shards / "actors" / "F.json", "F")
+    ids = [t.take for t in takes]
+    tests = {t for s in ("F1", "F2") for t in manifest["splits"][s]["test"]}
+    folds = take_folds(ids, 4)
+    held = [t for f in folds for t in f]
+    assert sorted(held) == sorted(ids) and len(held) == len(set(held)) == 6
+    assert not tests & set(held) and len(folds) == 4 and view["subsets"] == ["F1", "F2"]
+    assert take_folds(list(reversed(ids)), 4) == folds  # the listing order chooses nothing
+    assert sorted(map(len, take_folds(ids[:3], 5))) == [1, 1, 1]  # few takes: leave one out
+
+
+@pytest.mark.parametrize("raw, message", [
+    ({"lr": {"low": "3e-4", "high": 0.01}}, "tune.space.lr.low: '3e-4' is not a number"),
+    ({"hidden": {"choices": [8, 16]}}, "tune.space.hidden: not a searchable setting"),
+    ({"lr": {"low": 0.0, "high": 0.01, "log": True}}, "tune.space.lr: low 0.0 and high 0.01 make no range on a log scale"),
+    ({"output_init": {"choices": [1]}}, "tune.space.output_init.choices: 1 is not a str"),
+])
+def test_a_bad_search_space_is_one_line_naming_the_field(raw, message):
+    with pytest.raises(ValueError, match=message.replace(".", r"\.")):
+        parse_space(raw)
+
+
+def test_the_actors_own_settings_win_over_the_search(tmp_path):
+    (tmp_path / "A").mkdir()
+    (tmp_path / "A" / "best.json").write_text(json.dumps({"actor": "A", "settings": {"lr": 0.002, "dropout": 0.1}}))
+    params = {"train": {"profile": "p", "profiles": {"p": {"lr": 0.003, "epochs": 5}}, "actors": {"A": {"dropout": 0.4}}}}
+    said = []
+    settings = settings_for(params, "A", tmp_path, said.append)
+    assert settings["lr"] == 0.002 and settings["dropout"] == 0.4 and settings["epochs"] == 5
+    assert any("the actor's settings win over the search" in line and "dropout" in line for line in said)
+    assert settings_for(params, "B", tmp_path, said.append)["lr"] == 0.003  # no search for B: the profile's
+
+
+def _workspace(tmp_path, actors: dict[str, int]):
+    root = tmp_path / "ws"
+    a2f(tmp_path, "init", str(root), "--no-simulator", check=True)
+    params = yaml.safe_load((root / "params.yaml").read_text())
+    params["tune"] = TINY_TUNE
+    params["train"]["profile"] = "tiny"
+    params["train"]["profiles"]["tiny"] = TINY
+    params["train"]["actors"] = {}
+    params["qa"]["min_offset_z"] = None  # 8 s takes are too short for a confident sync check
+    (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    seed = 0
+    for actor, n in actors.items():
+        for i in range(n):
+            _add(tmp_path, root, actor, i, seed)
+            seed += 1
+    return root
+
+
+def _add(tmp_path, root, actor: str, i: int, seed: int) -> None:
+    values, names, audio = write_take(tmp_path / f"src-{actor}{i}", seed)
+    a2f(root, "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio), "--subset",
+        f"{actor}1", "--actor", actor, "--rig", "toy6", "--fps", "30", "--mouth", "jaw_drop", "--take", f"t{i}", check=True)
+
+
+def _ran(proc) -> dict[str, int]:
+    for line in (proc.stdout + proc.stderr).splitlines():
+        cells = line.split()
+        if cells and cells[0] == "tune":
+            return {"items": int(cells[1]), "ran": int(cells[2])}
+    raise AssertionError(proc.stdout + proc.stderr)
+
+
+def test_search_on_synthetic_takes_reruns_only_the_actor_with_a_new_take(tmp_path):
+    root = _workspace(tmp_path, {"A": 4, "B": 4})
+    first = a2f(root, "run", "tune", "-j", "2", check=True, timeout=600)
+    assert _ran(first) == {"items": 2, "ran": 2}
+    best = json.loads((root / "tuned" / "A" / "best.json").read_text())
+    tests = set(json.loads((root / "shards" / "_manifest.json").read_text())["splits"]["A1"]["test"])
+    assert best["trials"] == 2 and best["searched"] and set(best["settings"]) == {"lr", "dropout"}
+    assert best["takes"] == 3 and not tests & {t for f in best["folds"] for t in f}
+    assert best["warnings"] and "3 take(s)" in best["warnings"][0]  # 24 s of takes: flagged as thin
+    rows = (root / "tuned" / "A" / "trials.csv").read_text().splitlines()
+    assert rows[0].startswith("trial,state,dropout,lr,fold_1_gain,fold_2_gain") and len(rows) == 3
+    b_before = (root / "tuned" / "B" / "best.json").read_bytes()
+    _add(tmp_path, root, "A", 4, 99)
+    second = a2f(root, "run", "tune", "-j", "2", check=True, timeout=600)
+    assert _ran(second) == {"items": 2, "ran": 1}
+    assert json.loads((root / "tuned" / "A" / "best.json").read_text())["takes"] == 4
+    assert (root / "tuned" / "B" / "best.json").read_bytes() == b_before
+
+
+def test_search_on_real_facegood_takes_never_folds_a_test_take(tmp_path, shared):
+    fg = shared / "data" / "facegood-1114"
+    root = _workspace(tmp_path, {})
+    for n in (1, 2, 3, 4, 5):
+        a2f(root, "add-take", "--solver", str(fg / "bs_value" / f"bs_value_1114_2_0{n}.npy"), "--channel-names",
+            str(fg / "bs_name.npy"), "--rig", "facegood116", "--mouth", "mouth_suck_dl", "--fps", "30",
+            "--audio", str(fg / "wav" / f"1114_2_0{n}.wav"), "--subset", "FG", "--take", f"1114_2_0{n}", check=True)
+    a2f(root, "run", "tune", "--set", "tune.trials=1", check=True, timeout=600)
+    best = json.loads((root / "tuned" / "FG" / "best.json").read_text())
+    test = json.loads((root / "shards" / "_manifest.json").read_text())["splits"]["FG"]["test"]
+    assert best["takes"] == 4 and best["minutes"] == pytest.approx(7.49, abs=0.05) and not best["warnings"]
+    assert sorted(t for f in best["folds"] for t in f) == sorted(f"FG/1114_2_0{n}" for n in (1, 2, 3, 4, 5) if f"FG/1114_2_0{n}" not in test)
+    cv = best["cv"]
+    assert len(cv["folds"]) == 2 and all(np.isfinite(f["ratio"]) and f["mean_pose_rmse"] > 0.02 for f in cv["folds"])
+    assert best["default_cv"] == cv  # one trial: the profile's own settings, measured by the same folds

@@ -1,0 +1,32 @@
+"""Cross-validated estimates from the tune stage (tuned/<actor>/best.json), for the reports beside each test figure."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from dag.yamlio import read_bounded
+
+MAX_BEST = 1 << 20  # a best.json is a few kB
+
+
+def _summary(cv: dict | None) -> dict | None:
+    if not cv:
+        return None
+    return {k: cv[k] for k in ("gain_mean", "ratio_std", "gain_min", "gain_max")} | {"folds": len(cv["folds"])}
+
+
+def read_estimates(tuned: Path) -> dict[str, dict]:
+    """Per actor: the chosen settings' cross-validated gain below the mean pose (mean, spread, range over folds),
+    the profile defaults' (trial 0), the takes and minutes it rests on, and its warnings."""
+    out: dict[str, dict] = {}
+    if not tuned.is_dir():
+        return out
+    for path in sorted(tuned.glob("*/best.json")):
+        doc = json.loads(read_bounded(path, str(path), MAX_BEST))
+        out[str(doc["actor"])] = {"model": doc["model"], "searched": doc["searched"], "trials": doc["trials"],
+                                  "pruned": doc["pruned"], "settings": doc["settings"], "cv": _summary(doc.get("cv")),
+                                  "default_cv": _summary(doc.get("default_cv")), "takes": doc["takes"],
+                                  "minutes": doc["minutes"], "warnings": list(doc.get("warnings") or []),
+                                  "fixed_by_actor": doc.get("fixed_by_actor") or {}}
+    return out
