@@ -25,6 +25,21 @@ def _models(root: Path, take: str) -> list[dict[str, Any]]:
     return out
 
 
+def _tune(root: Path, take: str, actor: Any) -> dict[str, Any] | None:
+    """What the tune stage chose for the take's actor, and which fold held the take out."""
+    if not isinstance(actor, str) or not actor or "/" in actor or actor.startswith("."):
+        return None
+    rel = f"tuned/{actor}/best.json"
+    doc = _json(root / rel)
+    if not isinstance(doc, dict):
+        return None
+    folds = doc.get("folds") or []
+    held = [i + 1 for i, fold in enumerate(folds) if isinstance(fold, list) and take in fold]
+    cv = doc.get("cv") if isinstance(doc.get("cv"), dict) else {}
+    return {"file": rel, "settings": doc.get("settings") or {}, "cv_gain_below_mean_pose": cv.get("gain_mean"),
+            "held_out_in_fold": held[0] if held else None, "trials": doc.get("trials")}
+
+
 def _shard(root: Path, take: str) -> dict[str, Any] | None:
     manifest = _json(root / "shards" / "_manifest.json") or {}
     for rel, entry in (manifest.get("files") or {}).items():
@@ -53,6 +68,7 @@ def record(root: Path, take: str) -> dict[str, Any]:
     doc["qa"] = ((_json(root / "qa" / VERDICTS) or {}).get("takes") or {}).get(take)
     doc["shard"] = _shard(root, take) or ({"held_back": True} if doc["qa"] and not doc["qa"]["passed"] else None)
     doc["models"] = _models(root, take)
+    doc["tune"] = _tune(root, take, (doc["session"] or {}).get("actor_id"))
     doc["stages"] = {n: (None if s is None else {"state": s.state, **({"why": s.why} if s.why else {})}) for n, s in stages.items()}
     return doc
 

@@ -37,6 +37,13 @@ def flatten(report: dict) -> dict[tuple[str, str, str], float]:
                 value = medians.get(stat) if isinstance(medians, dict) else None
                 if _number(value):
                     out[("motion", str(model), f"{name} {stat}")] = float(value)
+    for actor, est in (report.get("estimates") or {}).items():  # the tune stage's choice and its estimate per actor
+        cv = (est or {}).get("cv") or {}
+        if isinstance(cv.get("gain_mean"), (int, float)):
+            out[("tune", str(actor), "cv gain")] = float(cv["gain_mean"])
+        for key, value in sorted(((est or {}).get("settings") or {}).items()):
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                out[("tune", str(actor), str(key))] = float(value)
     qa = report.get("qa") or {}
     if qa:  # the QA summary: how many takes there were, passed, were held back (and by which gate)
         out[("qa", "-", "takes")] = int(qa.get("takes", 0))

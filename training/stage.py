@@ -100,15 +100,23 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
     """Train with early stopping on the validation takes; with `refit`, then afresh on train + validation takes
     for the epoch count validation chose; with `ensemble` N, N such networks from seeds seed .. seed + N - 1.
     Returns the summary and the folder holding best.pt and last.pt."""
+    if cfg.output_gain not in ("none", "validation"):
+        raise ValueError(f"params.yaml: output_gain: {cfg.output_gain!r} is not none or validation")
     if not (cfg.refit and val_takes) and cfg.ensemble <= 1:
         work.mkdir(parents=True, exist_ok=True)
-        return train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta), work
+        summary = train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta)
+        gains = _gains(cfg, work, train_takes, val_takes, log)
+        _set_gains([work], gains)
+        return {**summary, **({"output_gain": _gain_summary(gains)} if gains is not None else {})}, work
     select = work / "select"
     select.mkdir(parents=True, exist_ok=True)
     n = max(cfg.ensemble, 1)
     refit = bool(cfg.refit and val_takes)
     plan = _Plan(progress, cfg.epochs * (1 + (n if refit else n - 1)))
     chosen = train(cfg, train_takes, val_takes, select, progress=plan.phase(), log=log, meta=meta)
+    gains = _gains(cfg, select, train_takes, val_takes, log)
+    if gains is not None:
+        chosen = {**chosen, "output_gain": _gain_summary(gains)}
     epochs = max(int(chosen["best_epoch"]), 1) if refit else cfg.epochs
     plan.settle(chosen["epochs"], (n if refit else n - 1) * epochs)
     folders, summaries = [], []
@@ -128,9 +136,49 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
             folder.mkdir(parents=True, exist_ok=True)
             summaries.append(train(member, train_takes, val_takes, folder, progress=plan.phase(), log=log, meta=meta))
         folders.append(folder)
+    _set_gains(folders, gains)
     if len(folders) == 1:
         return {**summaries[0], "selected_on_validation": chosen}, folders[0]
     return {"members": summaries, "selected_on_validation": chosen}, _combine(folders, select, work / "ensemble", cfg)
+
+
+def _gains(cfg: TrainConfig, folder: Path, train_takes: list[TakeArrays], val_takes: list[TakeArrays], log) -> np.ndarray | None:
+    """Per-channel output gains fitted on the validation takes by the network in `folder` (None: not asked or no takes)."""
+    if cfg.output_gain != "validation" or not val_takes:
+        return None
+    from .gain import fit_gains
+    from .infer import Animator
+    from .trainer import predict_takes
+
+    a = Animator.load(folder / "best.pt")
+    preds = predict_takes(a.net, val_takes, a.mean, a.std, window=cfg.window)
+    mean = np.concatenate([t.targets[t.valid] for t in train_takes]).mean(axis=0) / 100.0
+    gains = fit_gains([np.clip(p[t.valid], 0, 1) for p, t in zip(preds, val_takes)],
+                      [t.targets[t.valid] / 100.0 for t in val_takes], [t.mask[t.valid] for t in val_takes], mean)
+    log(f"output gain fitted on {len(val_takes)} validation take(s): median {float(np.median(gains)):.2f}, "
+        f"max {float(gains.max()):.2f} over {int((gains > 1).sum())} channel(s)")
+    return gains
+
+
+def _gain_summary(gains: np.ndarray) -> dict:
+    return {"median": round(float(np.median(gains)), 4), "max": round(float(gains.max()), 4),
+            "channels_above_1": int((gains > 1).sum())}
+
+
+def _set_gains(folders: list[Path], gains: np.ndarray | None) -> None:
+    """Write the gains into each network's checkpoints (best.pt and last.pt), as the output_gain buffer."""
+    if gains is None:
+        return
+    import torch
+
+    from . import checkpoint as ckpt
+
+    for folder in folders:
+        for name in ("best.pt", "last.pt"):
+            if (folder / name).is_file():
+                record = ckpt.load(folder / name)
+                record["model"]["output_gain"] = torch.from_numpy(np.asarray(gains, np.float32))
+                ckpt.save(folder / name, record)
 
 
 class _Plan:

@@ -41,6 +41,7 @@ class TrainConfig:
     refit: bool = False  # after early stopping, train afresh on train + validation takes for the chosen epochs
     ensemble: int = 1  # networks trained alike from seeds seed, seed + 1, ...; the model averages them
     attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
+    output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
 
 
 def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -34,10 +34,15 @@ def options(params: dict[str, Any]) -> dict[str, Any]:
     raw = params.get("tune") or {}
     if not isinstance(raw, dict):
         raise ValueError("params.yaml: tune: expected a mapping (trials, folds, seed, model, space, pruner)")
+    if not isinstance(params.get("train"), dict):
+        raise ValueError("params.yaml: train: expected a mapping (profile, profiles, models, actors)")
     unknown = sorted(set(raw) - set(DEFAULTS))
     if unknown:
         raise ValueError(f"params.yaml: tune.{unknown[0]}: unknown key ({', '.join(DEFAULTS)})")
-    opts = {**DEFAULTS, **raw, "pruner": {**DEFAULTS["pruner"], **(raw.get("pruner") or {})}}
+    budget = profile(params).get("tune") or {}  # the profile's budget (trials, folds) over tune's own
+    if not isinstance(budget, dict) or set(budget) - {"trials", "folds"}:
+        raise ValueError(f"params.yaml: train.profiles.{params['train'].get('profile')}.tune: expected {{trials: N, folds: K}}")
+    opts = {**DEFAULTS, **raw, **budget, "pruner": {**DEFAULTS["pruner"], **(raw.get("pruner") or {})}}
     for key in ("trials", "folds", "seed"):
         if isinstance(opts[key], bool) or not isinstance(opts[key], int) or opts[key] < 0:
             raise ValueError(f"params.yaml: tune.{key}: {opts[key]!r} is not a whole number >= 0")

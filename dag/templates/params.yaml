@@ -52,31 +52,29 @@ split:
   validation: 0.15
   test: 0.2
 tune:                       # per actor, before train: a search scored by cross-validation by take (never a test take)
-  trials: 0                 # the budget: trials per actor (the profile's own settings are trial 0); 0: no search (README: cost)
-  folds: 3                  # k folds of the actor's non-test takes (leave-one-take-out when there are fewer takes)
-  seed: 0
+  seed: 0                   # the budget (trials, folds) is the training profile's `tune` (README: what tuning costs)
   model: null               # the network searched (e.g. bilstm_attn_32); null: the profile's first; its choice serves all of the actor's networks
   pruner: {startup_trials: 1, warmup_epochs: 3}   # a trial whose first fold is worse than the median at an epoch stops
   space:                    # TrainConfig settings and their ranges; the actor's train.actors settings are never searched
-    lr: {low: 0.0005, high: 0.003, log: true}
-    w2: {choices: [0.0, 0.1]}
+                            # (w2 is not searched: on FG's folds w2 0.1 peaked at 6.4 % below the mean pose, w2 0 at 10.0 %)
+    lr: {low: 0.0003, high: 0.003, log: true}
+    epochs: {low: 3, high: 15}   # the folds train this many epochs (no early stopping); train stops on validation within it
     dropout: {low: 0.0, high: 0.4}
-    input_noise: {low: 0.0, high: 0.4}
+    input_noise: {low: 0.0, high: 0.5}
+    attention_std: {choices: [1.0, 4.0]}
 train:
   profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
   # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found
   # in the takes (one not pinned to validation/test) gets the profile's `models`. An actor trains on its subsets.
   models: []
-  actors:                   # per-actor settings over the profile's
-    # the real FACEGOOD corpus (make demo's FG): 9 min of one actress, measured on its validation take (README)
-    FG: {lr: 0.001, w2: 0.0, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, window: 16,
-         attention_std: 1.0, refit: true, ensemble: 3}
+  actors: {}                # per-actor settings over the profile's and over the tune stage's choice, e.g. FG: {lr: 0.001}
   profiles:
-    demo: {epochs: 30, lr: 0.003, batch_runs: 4, run_length: 25, w2: 0.1, patience: 8, seed: 0, threads: 1,
-           hmm: {states: 12, components: 8, audio_features: 13},
+    demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, patience: 4, seed: 0, threads: 1,
+           window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
+           tune: {trials: 4, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
-            hmm: {states: 24, components: 12, audio_features: 13},
+            tune: {trials: 30, folds: 5}, hmm: {states: 24, components: 12, audio_features: 13},
             models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, ridge, mean_pose]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)
