@@ -114,6 +114,14 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
     return best or {}, results
 
 
+def on_ray() -> bool:
+    """Whether this item runs as a task of the Ray executor (Ray is then already imported and connected)."""
+    import sys
+
+    ray = sys.modules.get("ray")
+    return bool(ray is not None and ray.is_initialized())
+
+
 def _minutes(takes) -> float:
     return round(sum(int(t.valid.sum()) for t in takes) / 30.0 / 60.0, 3)
 
@@ -166,7 +174,10 @@ def run(params: dict[str, Any], ctx) -> None:
         folds = take_folds([t.take for t in takes], opts["folds"], opts["seed"])
         ctx.log.info("%s: %d trial(s) of %s_%d over %d folds of %d non-test takes", actor, opts["trials"], kind, hidden,
                      len(folds), len(takes))
-        best, results = search(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info)
+        how = search
+        if on_ray():
+            from .tune_ray import search_on_ray as how
+        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info)
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),
                      "all set by the actor" if fixed else "empty")

@@ -62,6 +62,7 @@ def test_the_actors_own_settings_win_over_the_search(tmp_path):
 
 def _workspace(tmp_path, actors: dict[str, int]):
     root = tmp_path / "ws"
+    tmp_path.mkdir(parents=True, exist_ok=True)
     a2f(tmp_path, "init", str(root), "--no-simulator", check=True)
     params = yaml.safe_load((root / "params.yaml").read_text())
     params["tune"] = TINY_TUNE
@@ -126,3 +127,28 @@ def test_search_on_real_facegood_takes_never_folds_a_test_take(tmp_path, shared)
     cv = best["cv"]
     assert len(cv["folds"]) == 2 and all(np.isfinite(f["ratio"]) and f["mean_pose_rmse"] > 0.02 for f in cv["folds"])
     assert best["default_cv"] == cv  # one trial: the profile's own settings, measured by the same folds
+
+
+def test_on_the_ray_executor_ray_tune_runs_the_trials_as_tasks_and_finds_what_the_local_search_finds(tmp_path):
+    pytest.importorskip("ray.tune", reason="ray[tune] is not installed (pip install -e .[ray])")
+    from ray.cluster_utils import Cluster
+
+    local = _workspace(tmp_path / "local", {"A": 4})
+    nodes = {"num_cpus": 3, "object_store_memory": 80 * 2**20, "node_ip_address": "127.0.0.1", "include_dashboard": False}
+    try:
+        cluster = Cluster(initialize_head=True, head_node_args=nodes)
+        cluster.wait_for_nodes()
+    except Exception as exc:  # noqa: BLE001 - any reason Ray cannot start here
+        pytest.skip(f"Ray cannot start a cluster here: {type(exc).__name__}: {exc}")
+    try:
+        remote = _workspace(tmp_path / "remote", {"A": 4})
+        no_pruning = ["--set", "tune.pruner.warmup_epochs=99"]  # per-epoch pruning is the local search's alone
+        a2f(local, "run", "tune", *no_pruning, check=True, timeout=600)
+        a2f(remote, "run", "tune", "--executor", "ray", "--address", cluster.address, *no_pruning, check=True, timeout=600)
+    finally:
+        cluster.shutdown()
+    log = (remote / "logs" / "tune@A.log").read_text()
+    assert "Ray Tune: 2 trial(s) in batches of 2" in log and log.count("ran as a Ray task in pid") == 2
+    ours = json.loads((local / "tuned" / "A" / "best.json").read_text())
+    theirs = json.loads((remote / "tuned" / "A" / "best.json").read_text())
+    assert theirs["settings"] == ours["settings"] and theirs["cv"] == ours["cv"] and theirs["trials"] == 2
