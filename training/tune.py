@@ -19,7 +19,7 @@ from .tune_table import trials_csv
 
 BEST = "best.json"
 TUNE_VERSION = 1
-DEFAULTS = {"trials": 0, "folds": 4, "seed": 0, "model": None, "space": {},
+DEFAULTS = {"trials": 0, "folds": 4, "seed": 0, "model": None, "space": {}, "batch": 2,
             "pruner": {"startup_trials": 2, "warmup_epochs": 3}}
 FEW_TAKES, FEW_MINUTES = 3, 5.0  # an estimate resting on less is flagged in every report
 
@@ -43,7 +43,7 @@ def options(params: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(budget, dict) or set(budget) - {"trials", "folds"}:
         raise ValueError(f"params.yaml: train.profiles.{params['train'].get('profile')}.tune: expected {{trials: N, folds: K}}")
     opts = {**DEFAULTS, **raw, **budget, "pruner": {**DEFAULTS["pruner"], **(raw.get("pruner") or {})}}
-    for key in ("trials", "folds", "seed"):
+    for key in ("trials", "folds", "seed", "batch"):
         if isinstance(opts[key], bool) or not isinstance(opts[key], int) or opts[key] < 0:
             raise ValueError(f"params.yaml: tune.{key}: {opts[key]!r} is not a whole number >= 0")
     opts["dimensions"] = parse_space(opts["space"])

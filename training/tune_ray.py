@@ -1,9 +1,10 @@
 """The tune stage's search on a Ray cluster: Ray Tune runs each trial as a task on the cluster, Optuna's TPE suggests.
 
-Used when the stage itself runs under the Ray executor. Trials are suggested in batches of as many as the
-cluster has CPUs for, and every batch finishes before the next is suggested, so the study sees the same
-results in the same order on any cluster: the outcome is the local search's. Per-epoch pruning is left
-to the local search (on a cluster it would depend on which trial reports first).
+Used when the stage itself runs under the Ray executor. Trials are suggested in batches of `tune.batch`
+(run at once where the cluster has the CPUs), and every batch finishes before the next is suggested, so
+the study sees the same results in the same order on any cluster. Within TPE's random start-up trials
+(the first 10) and without pruning, that is the local search's outcome. Per-epoch pruning is left to the
+local search (on a cluster it would depend on which trial reports first).
 """
 
 from __future__ import annotations
@@ -43,7 +44,6 @@ def _trial(chosen: dict[str, Any], takes=None, folds=None, base=None, kind=None,
 
 def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log) -> tuple[dict, list]:
     """Run the study through Ray Tune; returns (best record, records in trial order) like the local search."""
-    import ray
     from ray import tune
     from ray.tune.search import ConcurrencyLimiter
     from ray.tune.search.optuna import OptunaSearch
@@ -52,13 +52,13 @@ def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, op
     own = asdict(config(kind, hidden, base))
     default = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
     threads = int(base.get("threads", 1) or 1)
-    width = max(1, int(ray.available_resources().get("CPU", 1) // threads))
+    width = max(1, min(int(opts["batch"]), int(opts["trials"])))  # declared, never the cluster's free CPUs: same results anywhere
     searcher = OptunaSearch(metric="ratio", mode="min", seed=opts["seed"],
                             points_to_evaluate=[default] if len(default) == len(dims) else None)
-    searcher = ConcurrencyLimiter(searcher, max_concurrent=min(width, opts["trials"]), batch=True)
+    searcher = ConcurrencyLimiter(searcher, max_concurrent=width, batch=True)
     trainable = tune.with_resources(tune.with_parameters(_trial, takes=takes, folds=folds, base=base, kind=kind,
                                                          hidden=hidden, fixed=fixed), {"cpu": threads})
-    log(f"Ray Tune: {opts['trials']} trial(s) in batches of {min(width, opts['trials'])} on the cluster")
+    log(f"Ray Tune: {opts['trials']} trial(s) in batches of {width} on the cluster")
     with tempfile.TemporaryDirectory(prefix="a2f-raytune-") as tmp:
         tuner = tune.Tuner(trainable, param_space=_ray_space(dims), tune_config=tune.TuneConfig(search_alg=searcher, num_samples=opts["trials"]),
                            run_config=tune.RunConfig(storage_path=tmp, name="tune", verbose=0))

@@ -53,6 +53,7 @@ split:
   test: 0.2
 tune:                       # per actor, before train: a search scored by cross-validation by take (never a test take)
   seed: 0                   # the budget (trials, folds) is the training profile's `tune` (README: what tuning costs)
+  batch: 2                  # trials suggested together; on the Ray executor they run at once (each a task on the cluster)
   model: null               # the network searched (e.g. bilstm_attn_32); null: the profile's first; its choice serves all of the actor's networks
   pruner: {startup_trials: 1, warmup_epochs: 3}   # a trial whose first fold is worse than the median at an epoch stops
   space:                    # TrainConfig settings and their ranges; the actor's train.actors settings are never searched
