@@ -228,5 +228,8 @@ def run(params: dict, ctx) -> None:
     plots(report, kept, models, out)
     if (params.get("evaluate") or {}).get("preview", True):
         preview(kept, report, aligned, out)
+        from .preview_real import preview_real
+
+        preview_real(kept, report, aligned, out)
     write(out, report, read_manifest(shards), qa_doc)
     ctx.log.info("evaluated %d models; report page %s", len(report["models"]), "reports/index.html")

@@ -239,9 +239,11 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
         ("curves", "Truth against prediction (held-out takes)", _images(out, "curves_*.png", "truth and predictions")),
         ("loss", "Loss curves", _images(out, "curves/*.png", "loss curve")),
         ("video", "Preview", _video(out / "preview.mp4")),
+        ("video_real", "Preview, real speech", _video(out / "preview_real.mp4", REAL_NOTE, REAL_NONE)),
     ]
     names = {"overview": "Dataset", "qa": "QA", "sync": "Sync", "table1": "Table 1", "real": "Real speech",
-             "paper": "Paper", "channels": "Channels", "curves": "Curves", "loss": "Loss", "video": "Preview"}
+             "paper": "Paper", "channels": "Channels", "curves": "Curves", "loss": "Loss", "video": "Preview",
+             "video_real": "Real preview"}
     nav = "".join(f'<a href="#{sid}">{names.get(sid, sid)}</a>' for sid, _, _ in sections)
     body = "".join(f'<section id="{sid}"><h2>{_e(title)}</h2>{content}</section>' for sid, title, content in sections)
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>a2f report</title>"
@@ -250,11 +252,18 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
             f"<nav>{nav}</nav><main>{_cards(report, manifest, verdicts)}{body}</main><script>{SORT_JS}</script></body></html>\n")
 
 
-def _video(path: Path) -> str:
+FACE_NOTE = "truth (left) beside the best model, with the take's audio"
+FACE_NONE = "No preview (evaluate.preview: false, or no Faceshift-rig test take)."
+REAL_NOTE = ("a real held-out take on its own rig: the channels that move most, truth (left) beside the best model, "
+             "the most active one scrolling below, with the take's audio")
+REAL_NONE = "No real-speech preview (evaluate.preview: false, or no real held-out take on a rig of its own)."
+
+
+def _video(path: Path, note: str = FACE_NOTE, none: str = FACE_NONE) -> str:
     if not path.is_file():
-        return '<p class="note">No preview (evaluate.preview: false, or no Faceshift-rig test take).</p>'
+        return f'<p class="note">{_e(none)}</p>'
     data = base64.b64encode(path.read_bytes()).decode()
-    return f'<video controls preload="metadata" src="data:video/mp4;base64,{data}"></video><p class="note">truth (left) beside the best model, with the take\'s audio</p>'
+    return f'<video controls preload="metadata" src="data:video/mp4;base64,{data}"></video><p class="note">{_e(note)}</p>'
 
 
 def write(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> Path:

@@ -65,6 +65,25 @@ def test_ridge_on_real_facegood_speech_beats_the_mean_pose_by_a_tenth(tmp_path, 
     base = rmse([np.tile(mean, (len(t.valid), 1)) for t in test], test)
     model = load_model(out, load_takes_rig(root))
     assert 1 - rmse(model.predict(test), test) / base > 0.10  # measured: 12.1 %
+    _real_preview_shows_it(root, test[0], model, tmp_path)
+
+
+def _real_preview_shows_it(root, take, model, tmp_path):
+    """The side-by-side preview of a real held-out take on its own rig: frames of the take, with its audio."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    from training.preview_real import H, W, preview_real
+
+    kept = {"FG": {"take": take, "rig": model.rig, "preds": {"ridge": model.predict([take])[0]}}}
+    path = preview_real(kept, {"real": {"ridge": {"FG": 0.04}, "mean_pose": {"FG": 0.05}}}, root / "aligned", tmp_path, seconds=2.0)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    frames = sum(1 for _ in reader)
+    assert meta["size"] == (W, H) and frames == 60  # 2 s at 30 FPS
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(path)], capture_output=True, text=True)
+    assert "Audio: aac" in probe.stderr  # the take's own audio, muxed
 
 
 def load_takes_rig(root):
