@@ -28,7 +28,7 @@ def _panel(values: np.ndarray, names: list[str], title: str) -> np.ndarray:
     for i, (v, name) in enumerate(zip(values, names)):
         y = 40 + i * 25
         cv2.putText(img, video_text(name)[:24], (10, y + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (200, 200, 200), 1, cv2.LINE_AA)
-        cv2.rectangle(img, (210, y), (210 + int(250 * float(np.clip(v, 0, 1))), y + 16), (80, 180, 255), -1)
+        cv2.rectangle(img, (210, y), (210 + int(250 * float(np.clip(v, 0, 1))), y + 16), (255, 170, 60), -1)
     return img
 
 
@@ -40,7 +40,7 @@ def _trace(truth: np.ndarray, pred: np.ndarray, k: int, name: str) -> np.ndarray
     lo = max(0, k - span // 2)
     seg_t, seg_p = truth[lo:lo + span], pred[lo:lo + span]
     top = max(float(truth.max()), 1e-6)
-    for seg, colour in ((seg_t, (255, 255, 255)), (seg_p, (80, 180, 255))):
+    for seg, colour in ((seg_t, (255, 255, 255)), (seg_p, (255, 170, 60))):
         pts = np.stack([np.arange(len(seg)) * (W - 20) / max(span - 1, 1) + 10, 100 - 85 * seg / top], axis=1).astype(np.int32)
         cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, colour, 1, cv2.LINE_AA)
     x = int((k - lo) * (W - 20) / max(span - 1, 1) + 10)
