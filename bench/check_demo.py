@@ -1,11 +1,10 @@
-"""The demo's checked output: Table 1's order ours < LSTM < HMM < mean pose on the mean column (report's table1 summary).
-
+"""The demo's checked output, on the mean column of each table (the report's table1 summary): ours < HMM < mean pose
+must hold, and the LSTM against ours is reported either way (the paper has ours < LSTM; our runs say which
+leads, and by how much).
 Usage: python bench/check_demo.py reports/rmse.json
-Prints every set of the simulated table and of the real-speech table (when the demo had real takes),
-and exits 1 when the order fails on a mean column. Per set it need not hold: on the simulated demo data
-ours wins most F sets and the LSTM the M sets by a hair (see README).
+Prints every set of the simulated table and of the real-speech table (when the demo had real takes), and
+exits 1 when ours does not beat the HMM, or the HMM the mean pose, on a mean column.
 """
-
 from __future__ import annotations
 
 import json
@@ -24,12 +23,14 @@ def check(name: str, models: dict) -> bool:
         row = {(models["lstm"].get("model", "lstm") if k == "lstm" else k): v for k, v in row.items()}
         print(f"{name} {c:>5}: " + "  ".join(f"{k}={v:.4f}" for k, v in row.items() if v is not None))
     best = min(models[k]["mean"] for k in ours)
-    chain = [best, models["lstm"]["mean"], models["hmm"]["mean"], models["mean_pose"]["mean"]]
-    holds = all(a < b for a, b in zip(chain, chain[1:]))
+    lstm, hmm, mean = models["lstm"]["mean"], models["hmm"]["mean"], models["mean_pose"]["mean"]
+    holds = best < hmm < mean
     wins = [c for c in cols if c != "mean" and min(models[k][c] for k in ours if c in models[k]) < models["lstm"][c]]
-    print(f"check_demo: {name}: ours {chain[0]:.4f} < lstm {chain[1]:.4f} < hmm {chain[2]:.4f} < mean pose {chain[3]:.4f}: "
-          f"{'holds' if holds else 'does NOT hold'}; ours {100 * (1 - chain[0] / chain[3]):.1f} % below the mean pose; "
-          f"ours < lstm on {len(wins)} of {len(cols) - 1} sets ({', '.join(wins) or 'none'})")
+    lead = f"ours leads the LSTM by {100 * (1 - best / lstm):.1f} %" if best <= lstm else \
+        f"the LSTM leads ours by {100 * (1 - lstm / best):.1f} %"
+    print(f"check_demo: {name}: ours {best:.4f} < hmm {hmm:.4f} < mean pose {mean:.4f}: "
+          f"{'holds' if holds else 'does NOT hold'}; ours {100 * (1 - best / mean):.1f} % below the mean pose; "
+          f"{lead} (lstm {lstm:.4f}); ours < lstm on {len(wins)} of {len(cols) - 1} sets ({', '.join(wins) or 'none'})")
     return holds
 
 

@@ -151,6 +151,9 @@ def outcome(actor: str, kind: str, hidden: int, opts: dict, best: dict, results:
     n, minutes = len(takes), _minutes(takes)
     warn = [] if n >= FEW_TAKES and minutes >= FEW_MINUTES else [
         f"the estimate rests on {n} take(s) and {minutes:.1f} min (fewer than {FEW_TAKES} takes or under {FEW_MINUTES:.0f} min)"]
+    fewest = n - max((len(f) for f in folds), default=0)
+    if folds and fewest < FEW_TAKES:
+        warn.append(f"a fold trains on {fewest} take(s) of {n}: the estimate is pessimistic (more folds: the profile's tune.folds)")
     default = results[0] if results and results[0]["number"] == 0 else None
     return {"tune_version": TUNE_VERSION, "actor": actor, "model": f"{kind}_{hidden}", "searched": bool(results),
             "settings": dict(best.get("params") or {}), "fixed_by_actor": fixed, "cv": best.get("cv"),

@@ -71,8 +71,8 @@ train:
   actors: {}                # per-actor settings over the profile's and over the tune stage's choice, e.g. FG: {lr: 0.001}
   profiles:
     demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, patience: 4, seed: 0, threads: 1,
-           window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
-           tune: {trials: 4, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
+           window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true,
+           tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
             tune: {trials: 30, folds: 5}, hmm: {states: 24, components: 12, audio_features: 13},

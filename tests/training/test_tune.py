@@ -122,7 +122,8 @@ def test_search_on_real_facegood_takes_never_folds_a_test_take(tmp_path, shared)
     a2f(root, "run", "tune", "--set", "tune.trials=1", check=True, timeout=600)
     best = json.loads((root / "tuned" / "FG" / "best.json").read_text())
     test = json.loads((root / "shards" / "_manifest.json").read_text())["splits"]["FG"]["test"]
-    assert best["takes"] == 4 and best["minutes"] == pytest.approx(7.49, abs=0.05) and not best["warnings"]
+    assert best["takes"] == 4 and best["minutes"] == pytest.approx(7.49, abs=0.05)
+    assert best["warnings"] == ["a fold trains on 2 take(s) of 4: the estimate is pessimistic (more folds: the profile's tune.folds)"]
     assert sorted(t for f in best["folds"] for t in f) == sorted(f"FG/1114_2_0{n}" for n in (1, 2, 3, 4, 5) if f"FG/1114_2_0{n}" not in test)
     cv = best["cv"]
     assert len(cv["folds"]) == 2 and all(np.isfinite(f["ratio"]) and f["mean_pose_rmse"] > 0.02 for f in cv["folds"])
