@@ -104,6 +104,8 @@ def test_search_on_synthetic_takes_reruns_only_the_actor_with_a_new_take(tmp_pat
     assert best["warnings"] and "3 take(s)" in best["warnings"][0]  # 24 s of takes: flagged as thin
     rows = (root / "tuned" / "A" / "trials.csv").read_text().splitlines()
     assert rows[0].startswith("trial,state,dropout,lr,fold_1_gain,fold_2_gain") and len(rows) == 3
+    shown = json.loads(a2f(root, "show", best["folds"][0][0], "--format", "json", check=True).stdout)["tune"]
+    assert shown["settings"] == best["settings"] and shown["held_out_in_fold"] == 1 and shown["file"] == "tuned/A/best.json"
     b_before = (root / "tuned" / "B" / "best.json").read_bytes()
     _add(tmp_path, root, "A", 4, 99)
     second = a2f(root, "run", "tune", "-j", "2", check=True, timeout=600)
@@ -153,3 +155,12 @@ def test_on_the_ray_executor_ray_tune_runs_the_trials_as_tasks_and_finds_what_th
     ours = json.loads((local / "tuned" / "A" / "best.json").read_text())
     theirs = json.loads((remote / "tuned" / "A" / "best.json").read_text())
     assert theirs["settings"] == ours["settings"] and theirs["cv"] == ours["cv"] and theirs["trials"] == 2
+
+
+def test_metrics_list_each_actors_chosen_settings_and_estimate():
+    from training.metrics import flatten
+
+    report = {"estimates": {"FG": {"cv": {"gain_mean": 0.101}, "settings": {"lr": 0.0012, "epochs": 7, "output_init": "mean"}}}}
+    rows = flatten(report)
+    assert rows[("tune", "FG", "cv gain")] == 0.101 and rows[("tune", "FG", "lr")] == 0.0012 and rows[("tune", "FG", "epochs")] == 7
+    assert ("tune", "FG", "output_init") not in rows  # text settings are not figures
