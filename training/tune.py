@@ -78,6 +78,9 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
     default = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
     if len(default) == len(dims):
         study.enqueue_trial(default)
+    else:
+        outside = sorted(d.name for d in dims if d.name not in default)
+        log(f"the profile's {', '.join(outside)} lie(s) outside tune.space: trial 0 is the sampler's, not the profile's")
     results: list[dict] = []
 
     def objective(trial) -> float:
