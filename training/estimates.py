@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 from pathlib import Path
 
 from dag.yamlio import read_bounded
 
 MAX_BEST = 1 << 20  # a best.json is a few kB
+MAX_TRIALS = 4 << 20  # a trials.csv: one short line per trial
 
 
 def _summary(cv: dict | None) -> dict | None:
@@ -28,5 +31,13 @@ def read_estimates(tuned: Path) -> dict[str, dict]:
                                   "pruned": doc["pruned"], "settings": doc["settings"], "cv": _summary(doc.get("cv")),
                                   "default_cv": _summary(doc.get("default_cv")), "takes": doc["takes"],
                                   "minutes": doc["minutes"], "warnings": list(doc.get("warnings") or []),
-                                  "fixed_by_actor": doc.get("fixed_by_actor") or {}}
+                                  "fixed_by_actor": doc.get("fixed_by_actor") or {},
+                                  "trial_rows": _trials(path.parent / "trials.csv")}
     return out
+
+
+def _trials(path: Path) -> list[dict[str, str]]:
+    """The trials table's rows (text cells, as the CSV has them); none when there is no table."""
+    if not path.is_file():
+        return []
+    return list(csv.DictReader(io.StringIO(read_bounded(path, str(path), MAX_TRIALS).decode("utf-8"))))

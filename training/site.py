@@ -174,6 +174,27 @@ def motion_table(report: dict, models: dict) -> str:
             f'<table class="sortable"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
 
 
+def tune_tables(report: dict) -> str:
+    """Per actor, the tune stage's cross-validated estimate and every trial (settings, fold gains, state)."""
+    parts = []
+    for actor, e in sorted((report.get("estimates") or {}).items()):
+        cv = e.get("cv") or {}
+        head = (f"<p><b>{_e(actor)}</b> ({_e(e['model'])}): {e['trials']} trial(s), {e['pruned']} pruned, over "
+                f"{e['takes']} non-test take(s), {e['minutes']:.1f} min"
+                + (f"; chosen settings {100 * cv['gain_mean']:.1f} % below the mean pose (folds {100 * cv['gain_min']:.1f} "
+                   f"to {100 * cv['gain_max']:.1f})" if cv else "; no search") + "</p>")
+        notes = "".join(f'<p class="note">{_e(w)}</p>' for w in e.get("warnings") or [])
+        rows = e.get("trial_rows") or []
+        table = ""
+        if rows:
+            cols = list(rows[0])
+            table = ("<table><thead><tr>" + "".join(f"<th>{_e(c)}</th>" for c in cols) + "</tr></thead><tbody>"
+                     + "".join("<tr>" + "".join(f"<td>{_e(r.get(c, ''))}</td>" for c in cols) + "</tr>" for r in rows)
+                     + "</tbody></table>")
+        parts.append(head + notes + table)
+    return "".join(parts) or '<p class="note">No tune stage outcome (the pipeline has no tune stage).</p>'
+
+
 def paper_table() -> str:
     """The paper's Table 1 (their data), for reference."""
     head = "<tr><th>algorithm</th><th>Mean</th>" + "".join(f"<th>{s}</th>" for s in SETS) + "</tr>"
@@ -234,6 +255,7 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
         ("table1", "Held-out RMSE, simulated sessions (Table 1's shape)",
          rmse_table(report.get("models") or {}) + motion_table(report, report.get("models") or {})),
         ("real", "Held-out RMSE, real speech", rmse_table(report.get("real") or {}) + motion_table(report, report.get("real") or {})),
+        ("tune", "Tuning (cross-validation by take, non-test takes only)", tune_tables(report)),
         ("paper", "The paper's Table 1 (their data, for reference)", paper_table()),
         ("channels", "Per-channel RMSE", per_channel(report)),
         ("curves", "Truth against prediction (held-out takes)", _images(out, "curves_*.png", "truth and predictions")),
@@ -242,7 +264,7 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
         ("video_real", "Preview, real speech", _video(out / "preview_real.mp4", REAL_NOTE, REAL_NONE)),
     ]
     names = {"overview": "Dataset", "qa": "QA", "sync": "Sync", "table1": "Table 1", "real": "Real speech",
-             "paper": "Paper", "channels": "Channels", "curves": "Curves", "loss": "Loss", "video": "Preview",
+             "tune": "Tuning", "paper": "Paper", "channels": "Channels", "curves": "Curves", "loss": "Loss", "video": "Preview",
              "video_real": "Real preview"}
     nav = "".join(f'<a href="#{sid}">{names.get(sid, sid)}</a>' for sid, _, _ in sections)
     body = "".join(f'<section id="{sid}"><h2>{_e(title)}</h2>{content}</section>' for sid, title, content in sections)

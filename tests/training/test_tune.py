@@ -164,3 +164,19 @@ def test_metrics_list_each_actors_chosen_settings_and_estimate():
     rows = flatten(report)
     assert rows[("tune", "FG", "cv gain")] == 0.101 and rows[("tune", "FG", "lr")] == 0.0012 and rows[("tune", "FG", "epochs")] == 7
     assert ("tune", "FG", "output_init") not in rows  # text settings are not figures
+
+
+def test_the_report_page_lists_every_trial_escaped(tmp_path):
+    from training.estimates import read_estimates
+    from training.site import tune_tables
+
+    folder = tmp_path / "tuned" / "A"
+    folder.mkdir(parents=True)
+    best = {"actor": "<b>A", "model": "bilstm_attn_8", "searched": True, "trials": 2, "pruned": 1, "settings": {"lr": 0.002},
+            "cv": {"folds": [{}, {}], "gain_mean": 0.1, "ratio_std": 0.01, "gain_min": 0.09, "gain_max": 0.11},
+            "default_cv": None, "takes": 3, "minutes": 1.2, "warnings": ["thin"], "fixed_by_actor": {}}
+    (folder / "best.json").write_text(json.dumps(best))
+    (folder / "trials.csv").write_text("trial,state,lr,gain_mean\n0,complete,0.003,0.05\n1,pruned,<i>,\n")
+    page = tune_tables({"estimates": read_estimates(tmp_path / "tuned")})
+    assert "&lt;b&gt;A" in page and "&lt;i&gt;" in page and "<i>" not in page and "10.0 % below the mean pose" in page
+    assert page.count("<tr>") == 3 and "thin" in page
