@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -60,6 +61,15 @@ class Workspace:
             values, names, audio = self.source(names=NAMES)
             run([str(self.ws), "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio),
                  "--subset", "T1", "--take", f"b{j}", "--fps", "30", "--rig", "toy6"], check=True)
+
+    def clone(self, root: Path) -> Workspace:
+        """A copy of this workspace under `root` (its records, acceptances and export count as they are), to change
+        while this one stays as it is: the BASE takes are added once for many tests."""
+        other = Workspace.__new__(Workspace)
+        other.root, other.ws, other.src = root, root / "ws", root / "src"
+        other.accepted, other.serial = set(self.accepted), self.serial
+        shutil.copytree(self.ws, other.ws, symlinks=True)
+        return other
 
     def source(self, names: list[str] | None = None) -> tuple[Path, Path, Path]:
         """A new small synthetic export (its own values) with its names file and audio."""

@@ -37,3 +37,23 @@ def daily(tmp_path_factory) -> Path:
     from tests.daily import build
 
     return build(tmp_path_factory.mktemp("daily") / "ws")
+
+
+@pytest.fixture(scope="session")
+def campaign_template(tmp_path_factory) -> Path:
+    """The fault campaign's workspace (tests/campaign.py), built and never run: copy it, never change it."""
+    from tests import campaign as C
+
+    base = tmp_path_factory.mktemp("campaign")
+    return C.build(base / "template", C.make_external(base / "external"))
+
+
+@pytest.fixture(scope="session")
+def campaign_clean(campaign_template, tmp_path_factory) -> dict[str, str]:
+    """The outputs (path -> sha256) of one clean local `a2f run -j 2` of a copy of campaign_template."""
+    from tests import campaign as C
+
+    ws = C.copy_workspace(campaign_template, tmp_path_factory.mktemp("clean") / "ws")
+    proc = C.run(ws, jobs=2)
+    assert proc.returncode == 0, proc.stderr
+    return C.outputs(ws)

@@ -8,6 +8,8 @@ Used by the tests (a few hundred inputs per reader) and bench/fuzz.py (10,000 or
 
 from __future__ import annotations
 
+import copy
+import functools
 import io
 import json
 import struct
@@ -281,14 +283,22 @@ def read_dvc(tmp: Path, text: str) -> None:
         shutil.rmtree(ws, ignore_errors=True)
 
 
+@functools.lru_cache(maxsize=1)
+def _template_params() -> dict:
+    """The pipeline template's params.yaml, parsed once (PyYAML's pure-Python parse of it costs ~40 ms a draw)."""
+    import yaml
+
+    from dag.cli import TEMPLATES as TEMPLATE_DIR
+
+    return yaml.safe_load((TEMPLATE_DIR / "params.yaml").read_text())
+
+
 @st.composite
 def params_yaml(draw) -> str:
     """params.yaml for the real pipeline template: the template's keys with values replaced or removed."""
     import yaml
 
-    from dag.cli import TEMPLATES as TEMPLATE_DIR
-
-    doc = yaml.safe_load((TEMPLATE_DIR / "params.yaml").read_text())
+    doc = copy.deepcopy(_template_params())
     for _ in range(draw(st.integers(1, 4))):
         top = draw(st.sampled_from(sorted(doc) + ["extra"]))
         node = doc.get(top)

@@ -4,11 +4,12 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
+import contextlib
+import io
 import textwrap
+import warnings
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -20,11 +21,9 @@ NOT_OUTPUTS = {"dvc.yaml", "dvc.lock", "pipelines.lock", ".dvcignore"}
 
 
 @pytest.fixture(scope="module")
-def dvc() -> str:
-    exe = Path(sys.executable).with_name("dvc")
-    if not exe.is_file():
-        pytest.skip("DVC is not installed (it is in the dev extra: pip install -e .[dev])")
-    return str(exe)
+def dvc() -> Callable[[list[str]], int]:
+    """DVC's own command line, run in this process (its start-up, ~0.6 s a command, paid once)."""
+    return pytest.importorskip("dvc.cli", reason="DVC is not installed (it is in the dev extra: pip install -e .[dev])").main
 
 
 def _workspace(root: Path, name: str) -> Path:
@@ -42,15 +41,22 @@ def _workspace(root: Path, name: str) -> Path:
     return root
 
 
-def _dvc(exe: str, ws: Path, *args: str) -> str:
-    env = dict(os.environ, DVC_NO_ANALYTICS="1", DVC_SITE_CACHE_DIR=str(ws / ".dvc-site"))
-    proc = subprocess.run([exe, *args], cwd=ws, capture_output=True, text=True, env=env, timeout=300)
-    assert proc.returncode == 0, f"dvc {' '.join(args)}: {proc.stdout}{proc.stderr}"
-    return proc.stdout
+def _dvc(main: Callable[[list[str]], int], ws: Path, *args: str) -> str:
+    """`dvc ARGS` in `ws` (DVC's cli.main, as DVC's own tests call it); its standard output."""
+    out, err = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(ws)
+        mp.setenv("DVC_NO_ANALYTICS", "1")
+        mp.setenv("DVC_SITE_CACHE_DIR", str(ws / ".dvc-site"))
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # DVC's own deprecation noise, unseen when it runs as a command
+            rc = main(list(args))
+    assert rc == 0, f"dvc {' '.join(args)}: exit {rc}: {out.getvalue()}{err.getvalue()}"
+    return out.getvalue()
 
 
-def _dvc_graph(exe: str, ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
-    return from_dvc_dot(_dvc(exe, ws, "dag", "--dot"))
+def _dvc_graph(main: Callable[[list[str]], int], ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
+    return from_dvc_dot(_dvc(main, ws, "dag", "--dot"))
 
 
 def _a2f_graph(ws: Path) -> tuple[set[str], set[tuple[str, str]]]:
@@ -63,8 +69,8 @@ def _outputs(ws: Path) -> dict[str, str]:
             if p.is_file() and p.relative_to(ws).parts[0] not in skip and p.name not in NOT_OUTPUTS}
 
 
-def _dvc_changed(exe: str, ws: Path) -> set[str]:
-    out = _dvc(exe, ws, "status")
+def _dvc_changed(main: Callable[[list[str]], int], ws: Path) -> set[str]:
+    out = _dvc(main, ws, "status")
     return {line[:-1] for line in out.splitlines() if line.endswith(":") and not line.startswith(("\t", " "))}
 
 

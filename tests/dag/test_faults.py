@@ -11,19 +11,15 @@ from tests import campaign as C
 
 
 @pytest.fixture(scope="module")
-def template(tmp_path_factory):
-    """A built workspace that has never run (copied for each trial)."""
-    base = tmp_path_factory.mktemp("campaign")
-    return C.build(base / "template", C.make_external(base / "external"))
+def template(campaign_template):
+    """A built workspace that has never run (copied for each trial; shared with tests/dag/test_ray.py)."""
+    return campaign_template
 
 
 @pytest.fixture(scope="module")
-def clean(template, tmp_path_factory):
-    """The outputs of one clean run with -j 2."""
-    ws = C.copy_workspace(template, tmp_path_factory.mktemp("clean") / "ws")
-    proc = C.run(ws, jobs=2)
-    assert proc.returncode == 0, proc.stderr
-    return C.outputs(ws)
+def clean(campaign_clean):
+    """The outputs of one clean run with -j 2 (shared with tests/dag/test_ray.py)."""
+    return campaign_clean
 
 
 def test_same_params_give_identical_outputs_in_another_folder_with_other_jobs(template, clean, tmp_path):

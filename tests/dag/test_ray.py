@@ -85,15 +85,12 @@ def _run_in_background(ws, c, seconds: float, started) -> subprocess.Popen:
     return proc
 
 
-def test_pipeline_on_ray_gives_the_local_outputs_and_lock(cluster, tmp_path):
+def test_pipeline_on_ray_gives_the_local_outputs_and_lock(cluster, campaign_template, campaign_clean, tmp_path):
     c, _ = cluster
-    template = C.build(tmp_path / "template", C.make_external(tmp_path / "external"))
-    local = C.copy_workspace(template, tmp_path / "local")
-    assert C.run(local).returncode == 0
-    remote = C.copy_workspace(template, tmp_path / "remote")
+    remote = C.copy_workspace(campaign_template, tmp_path / "remote")
     proc = C.cli(remote, "run", "--executor", "ray", "--address", c.address)
     assert proc.returncode == 0, proc.stderr
-    assert C.differences(C.outputs(local), C.outputs(remote)) == []
+    assert C.differences(campaign_clean, C.outputs(remote)) == []  # a local run's outputs (-j 2) of the same template
 
 
 def test_no_more_tasks_at_once_than_cpus(cluster, tmp_path):
@@ -125,7 +122,7 @@ def test_a_stage_failure_is_not_retried(cluster, tmp_path):
 def test_an_item_lost_with_its_node_is_retried_on_the_head(cluster, tmp_path):
     c, second = cluster
     ws = _toy(tmp_path, items=2)
-    proc = _run_in_background(ws, c, 6, lambda events: any(e["node"] == second.node_id for e in events))
+    proc = _run_in_background(ws, c, 4, lambda events: any(e["node"] == second.node_id for e in events))
     c.remove_node(second)  # its raylet and workers die, as with a lost machine
     out, err = proc.communicate(timeout=120)
     c.add_node(**NODE)  # for whatever runs after
@@ -140,11 +137,12 @@ def test_ctrl_c_cancels_the_tasks_in_flight(cluster, tmp_path):
 
     c, _ = cluster
     ws = _toy(tmp_path, items=2)
-    proc = _run_in_background(ws, c, 8, lambda events: len(events) >= 2)
+    seconds = 4.0
+    proc = _run_in_background(ws, c, seconds, lambda events: len(events) >= 2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err
-    time.sleep(9)  # past the items' own end: a task still running would write its end event now
+    time.sleep(seconds + 1)  # past the items' own end: a task still running would write its end event now
     assert not any("end" in e for e in _events(ws)) and not (ws / "out").exists()
 
 

@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import pytest
+
 from dag import yamlio
 from tests.concurrent_records import Workspace, start
 
 
-def test_concurrent_accepts_are_all_recorded(tmp_path):
-    w = Workspace(tmp_path)
+@pytest.fixture(scope="module")
+def base(tmp_path_factory) -> Workspace:
+    """The workspace of BASE takes, built once; each test changes its own clone."""
+    return Workspace(tmp_path_factory.mktemp("records"))
+
+
+def test_concurrent_accepts_are_all_recorded(base, tmp_path):
+    w = base.clone(tmp_path)
     for r in range(3):
         verb = "accept" if r % 2 == 0 else "revoke"
         extra = ["--gate", "max_offset_s", "--reason", "checked"] if verb == "accept" else []
@@ -18,8 +26,8 @@ def test_concurrent_accepts_are_all_recorded(tmp_path):
         assert sorted(accept) == ([f"T1/b{j}" for j in range(6)] if verb == "accept" else []), (r, sorted(accept))
 
 
-def test_concurrent_add_takes_keep_every_subset_and_one_take_per_name(tmp_path):
-    w = Workspace(tmp_path)
+def test_concurrent_add_takes_keep_every_subset_and_one_take_per_name(base, tmp_path):
+    w = base.clone(tmp_path)
     for r in range(2):
         new = [w._cmd("add-new", r, i, []) for i in range(3)]
         dup = [w._cmd("add-dup", r, i, []) for i in range(3)]
@@ -34,8 +42,8 @@ def test_concurrent_add_takes_keep_every_subset_and_one_take_per_name(tmp_path):
         assert (w.ws / "raw" / won[0].target / "solver.npy").read_bytes() == won[0].export.read_bytes()
 
 
-def test_rounds_of_mixed_commands_lose_no_write(tmp_path):
-    w = Workspace(tmp_path)
+def test_rounds_of_mixed_commands_lose_no_write(base, tmp_path):
+    w = base.clone(tmp_path)
     for r in range(3):
         res = w.round(4, r)
         assert not res.lost and not res.broken, (r, res)
