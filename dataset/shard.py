@@ -183,7 +183,8 @@ def build_shards(features_root: Path, out: Path, split_params: dict, feature_par
     return manifest
 
 
-ACTORS = "actors"  # shards/actors/<actor>.json: one actor's part of the manifest (what its tune item depends on)
+ACTORS = "_actors"  # shards/_actors/<actor>.json: one actor's part of the manifest (what its tune item depends on);
+# the leading "_" keeps it out of a Parquet dataset read of shards/ (pyarrow skips "_" and "." names)
 _ACTOR_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 
 

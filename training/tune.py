@@ -11,7 +11,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from .crossval import config, cross_validate
 from .folds import take_folds
 from .items import actors, parse_item, profile
 from .space import Dimension, parse_space
@@ -67,6 +66,8 @@ def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, An
 def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log) -> tuple[dict, list]:
     """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE."""
     import optuna
+
+    from .crossval import config, cross_validate
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     dims = [d for d in opts["dimensions"] if d.name not in fixed]

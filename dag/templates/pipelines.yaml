@@ -50,7 +50,7 @@ stages:
     desc: per actor, an Optuna search over tune.space scored by cross-validation by take (non-test takes only)
     call: training.tune:run
     foreach: {call: "training.tune:tune_items"}
-    deps: ["shards/actors/${item}.json"]
+    deps: ["shards/_actors/${item}.json"]
     params: [tune, train.profile, train.profiles, train.actors]
     outs: ["tuned/${item}/"]
   train:

@@ -27,7 +27,7 @@ def test_folds_hold_out_every_non_test_take_once_and_never_a_test_take(tmp_path)
     shards = write_tiny_shards(tmp_path / "shards", subsets=("F1", "F2"), frames=60)
     manifest = json.loads((shards / "_manifest.json").read_text())
     write_actor_views(shards, manifest)
-    takes, view = _actor_takes(shards / "actors" / "F.json", "F")
+    takes, view = _actor_takes(shards / "_actors" / "F.json", "F")
     ids = [t.take for t in takes]
     tests = {t for s in ("F1", "F2") for t in manifest["splits"][s]["test"]}
     folds = take_folds(ids, 4)
