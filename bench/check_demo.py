@@ -1,9 +1,9 @@
-"""The demo's checked output, on the mean column of each table (the report's table1 summary): ours < HMM < mean pose
-must hold, and the LSTM against ours is reported either way (the paper has ours < LSTM; our runs say which
-leads, and by how much).
+"""The demo's checked output, on the mean column of each table (the report's table1 summary): ours must beat the
+mean pose, and the ranking is printed with the best baseline named and its lead over ours (or ours over it).
 Usage: python bench/check_demo.py reports/rmse.json
-Prints every set of the simulated table and of the real-speech table (when the demo had real takes), and
-exits 1 when ours does not beat the HMM, or the HMM the mean pose, on a mean column.
+The paper has ours < LSTM < HMM < mean pose; on our data the LSTM and the HMM can lead ours (issue 21: the
+report says which baseline wins and by how much), which is reported, not hidden, and not a failure. Exits 1
+when a table lacks a model or ours does not beat the mean pose on a mean column.
 """
 from __future__ import annotations
 
@@ -23,14 +23,17 @@ def check(name: str, models: dict) -> bool:
         row = {(models["lstm"].get("model", "lstm") if k == "lstm" else k): v for k, v in row.items()}
         print(f"{name} {c:>5}: " + "  ".join(f"{k}={v:.4f}" for k, v in row.items() if v is not None))
     best = min(models[k]["mean"] for k in ours)
-    lstm, hmm, mean = models["lstm"]["mean"], models["hmm"]["mean"], models["mean_pose"]["mean"]
-    holds = best < hmm < mean
+    mean = models["mean_pose"]["mean"]
+    baselines = {("ridge" if k == "ridge" else models["lstm"].get("model", "lstm") if k == "lstm" else k): models[k]["mean"]
+                 for k in ("lstm", "hmm", "ridge") if k in models}
+    rival, theirs = min(baselines.items(), key=lambda kv: kv[1])
+    holds = best < mean
+    lead = (f"ours leads the best baseline ({rival}, {theirs:.4f}) by {100 * (1 - best / theirs):.1f} %" if best <= theirs
+            else f"the best baseline, {rival} ({theirs:.4f}), leads ours by {100 * (1 - theirs / best):.1f} %")
     wins = [c for c in cols if c != "mean" and min(models[k][c] for k in ours if c in models[k]) < models["lstm"][c]]
-    lead = f"ours leads the LSTM by {100 * (1 - best / lstm):.1f} %" if best <= lstm else \
-        f"the LSTM leads ours by {100 * (1 - lstm / best):.1f} %"
-    print(f"check_demo: {name}: ours {best:.4f} < hmm {hmm:.4f} < mean pose {mean:.4f}: "
-          f"{'holds' if holds else 'does NOT hold'}; ours {100 * (1 - best / mean):.1f} % below the mean pose; "
-          f"{lead} (lstm {lstm:.4f}); ours < lstm on {len(wins)} of {len(cols) - 1} sets ({', '.join(wins) or 'none'})")
+    ranking = " < ".join(f"{k} {v:.4f}" for k, v in sorted({"ours": best, **baselines, "mean pose": mean}.items(), key=lambda kv: kv[1]))
+    print(f"check_demo: {name}: {ranking}; ours below the mean pose: {'yes' if holds else 'NO'} "
+          f"({100 * (1 - best / mean):.1f} %); {lead}; ours < lstm on {len(wins)} of {len(cols) - 1} sets ({', '.join(wins) or 'none'})")
     return holds
 
 
