@@ -64,7 +64,8 @@ def test_rig_names_round_trip_to_shards_model_csv_and_onnx(ws, tmp_path):
     meta = {p.key: p.value for p in onnx.load(str(onnx_path)).metadata_props}
     assert json.loads(meta["a2f.channels"]) == NAMES and meta["a2f.rig"] == "toy6"
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    got = sess.run(None, {"windows": np.zeros((2, 64, 39), np.float32)})[0]
+    window = ckpt.load(best)["features"]["window_frames"]  # the profile's window (the demo's 16), as the model reads
+    got = sess.run(None, {"windows": np.zeros((2, window, 39), np.float32)})[0]
     assert got.shape == (2, len(NAMES))
 
 
