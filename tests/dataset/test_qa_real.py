@@ -29,6 +29,6 @@ def test_real_captures_pass_the_default_gates(tmp_path, shared):
     rows = {r["take"]: r for r in json.loads(a2f(root, "takes", "--format", "json", check=True).stdout)}
     assert sorted(rows) == sorted(verdicts) and all(r["qa"] == "pass" for r in rows.values())
     assert rows["LL/neurosync"]["rig"] == "arkit52" and rows["FG/1114_2_01"]["rig"] == "facegood116"
-    assert all(r["import"] == r["align"] == "done" and r["features"] == "not run" for r in rows.values())
+    assert all(r["import"] == r["align"] == "done" and r["features"] == "not run" for r in rows.values()), rows
     shown = json.loads(a2f(root, "show", "LL/neurosync", "--format", "json", check=True).stdout)
     assert shown["import"]["format"] == "livelink" and shown["qa"]["passed"] and shown["shard"] is None
