@@ -202,7 +202,7 @@ def _partition_subset(rel: str) -> str:
 
 
 def write_actor_views(out: Path, manifest: dict) -> None:
-    """shards/actors/<actor>.json for every actor whose name can be a file name (others cannot be trained)."""
+    """shards/_actors/<actor>.json for every actor whose name can be a file name (others cannot be trained)."""
     folder = out / ACTORS
     folder.mkdir(exist_ok=True)
     for actor in sorted({rec["actor"] for rec in manifest["subsets"].values()}):

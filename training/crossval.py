@@ -4,29 +4,22 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
 from dataset.loader import TakeArrays
 
 from .folds import without
-from .trainer import TrainConfig, rmse, train
+from .trainer import TrainConfig, mean_pose, rmse, train
 
 EpochHook = Callable[[int, int, float], None]  # (fold index, epoch, held-out RMSE / mean-pose RMSE)
 
 
-def config(kind: str, hidden: int, settings: dict[str, Any]) -> TrainConfig:
-    """A TrainConfig from a profile's settings (keys that are not TrainConfig fields are ignored)."""
-    known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
-    return TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known})
-
-
 def mean_pose_rmse(train_takes: list[TakeArrays], held: list[TakeArrays]) -> float:
     """RMSE on `held` of the training takes' mean pose (the figure every gain is measured against)."""
-    mean = np.concatenate([t.targets[t.valid] for t in train_takes]).mean(axis=0) / 100.0
+    mean = mean_pose(train_takes)
     return rmse([np.tile(mean, (len(t.valid), 1)) for t in held], held)
 
 

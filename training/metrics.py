@@ -39,10 +39,10 @@ def flatten(report: dict) -> dict[tuple[str, str, str], float]:
                     out[("motion", str(model), f"{name} {stat}")] = float(value)
     for actor, est in (report.get("estimates") or {}).items():  # the tune stage's choice and its estimate per actor
         cv = (est or {}).get("cv") or {}
-        if isinstance(cv.get("gain_mean"), (int, float)):
+        if _number(cv.get("gain_mean")):
             out[("tune", str(actor), "cv gain")] = float(cv["gain_mean"])
         for key, value in sorted(((est or {}).get("settings") or {}).items()):
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if _number(value):
                 out[("tune", str(actor), str(key))] = float(value)
     qa = report.get("qa") or {}
     if qa:  # the QA summary: how many takes there were, passed, were held back (and by which gate)

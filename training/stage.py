@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, fields, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +13,7 @@ import numpy as np
 from dataset.loader import TakeArrays, load_takes, read_manifest, shards_key
 
 from .items import parse_item, profile
-from .trainer import TrainConfig, train
+from .trainer import TrainConfig, config, mean_pose, train
 
 __all__ = ["actor_subsets", "fit_item", "parse_item", "profile", "run"]
 
@@ -62,7 +62,7 @@ def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays
 def _fit_baseline(kind: str, takes: list[TakeArrays], out: Path, channels: np.ndarray, settings: dict[str, Any]) -> dict:
     """The mean pose or the HMM on `takes`."""
     if kind == "mean_pose":
-        mean = np.concatenate([t.targets[t.valid] for t in takes]).mean(axis=0) / 100.0
+        mean = mean_pose(takes)
         np.savez(out / "mean_pose.npz", mean=mean.astype(np.float32), channels=channels)
         return {"model": kind, "frames": int(sum(t.valid.sum() for t in takes))}
     if kind == "ridge":
@@ -152,7 +152,7 @@ def _gains(cfg: TrainConfig, folder: Path, train_takes: list[TakeArrays], val_ta
 
     a = Animator.load(folder / "best.pt")
     preds = predict_takes(a.net, val_takes, a.mean, a.std, window=cfg.window)
-    mean = np.concatenate([t.targets[t.valid] for t in train_takes]).mean(axis=0) / 100.0
+    mean = mean_pose(train_takes)
     gains = fit_gains([np.clip(p[t.valid], 0, 1) for p, t in zip(preds, val_takes)],
                       [t.targets[t.valid] / 100.0 for t in val_takes], [t.mask[t.valid] for t in val_takes], mean)
     log(f"output gain fitted on {len(val_takes)} validation take(s): median {float(np.median(gains)):.2f}, "
@@ -237,8 +237,7 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
     if kind in ("mean_pose", "hmm", "ridge"):
         summary = _fit_baseline(kind, fitted_on, out, channels, settings)
     else:
-        known = {f.name for f in fields(TrainConfig)}
-        cfg = TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known and k not in ("model", "hidden")})
+        cfg = config(kind, hidden, settings)
         work = workdir or out
         if workdir is not None:  # a killed run resumes only on the same shards and settings
             _claim(workdir, hashlib.sha256(f"{info['key']}:{json.dumps(asdict(cfg), sort_keys=True)}".encode()).hexdigest()[:32], log)

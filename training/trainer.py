@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Callable
 
@@ -42,6 +42,17 @@ class TrainConfig:
     ensemble: int = 1  # networks trained alike from seeds seed, seed + 1, ...; the model averages them
     attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
+
+
+def config(kind: str, hidden: int, settings: dict) -> TrainConfig:
+    """A TrainConfig for a network kind and size from a profile's settings (keys that are not its fields are ignored)."""
+    known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
+    return TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known})
+
+
+def mean_pose(takes: list[TakeArrays]) -> np.ndarray:
+    """The takes' mean pose over their valid frames, on the 0-1 scale."""
+    return np.concatenate([t.targets[t.valid] for t in takes]).mean(axis=0) / 100.0
 
 
 def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:

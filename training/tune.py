@@ -59,6 +59,16 @@ def network(params: dict[str, Any], actor: str, model: str | None) -> tuple[str,
     raise ValueError(f"params.yaml: tune.model: no network among {listed} (e.g. bilstm_attn_32)")
 
 
+def profile_point(kind: str, hidden: int, base: dict[str, Any], dims: list[Dimension]) -> dict[str, Any] | None:
+    """The profile's own value of every searched setting (TrainConfig's where it sets none); None when one lies
+    outside its dimension, so that the profile cannot be trial 0."""
+    from .trainer import config
+
+    own = asdict(config(kind, hidden, base))
+    point = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
+    return point if len(point) == len(dims) else None
+
+
 def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, Any]:
     return {d.name: d.suggest(trial) for d in dims if d.name not in fixed}
 
@@ -67,7 +77,8 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
     """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE."""
     import optuna
 
-    from .crossval import config, cross_validate
+    from .crossval import cross_validate
+    from .trainer import config
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     dims = [d for d in opts["dimensions"] if d.name not in fixed]
@@ -75,12 +86,12 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=opts["seed"]),
                                 pruner=optuna.pruners.MedianPruner(n_startup_trials=int(pr["startup_trials"]),
                                                                    n_warmup_steps=int(pr["warmup_epochs"])))
-    own = asdict(config(kind, hidden, base))  # the profile's value of every setting, TrainConfig's where it sets none
-    default = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
-    if len(default) == len(dims):
+    default = profile_point(kind, hidden, base, dims)
+    if default is not None:
         study.enqueue_trial(default)
     else:
-        outside = sorted(d.name for d in dims if d.name not in default)
+        own = asdict(config(kind, hidden, base))
+        outside = sorted(d.name for d in dims if not d.holds(own[d.name]))
         log(f"the profile's {', '.join(outside)} lie(s) outside tune.space: trial 0 is the sampler's, not the profile's")
     results: list[dict] = []
 
@@ -90,7 +101,7 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
         last = {"step": -1}
 
         def on_epoch(fold: int, epoch: int, ratio: float) -> None:
-            if fold == 0:  # the first fold's per-epoch curve; then the running mean after each fold
+            if fold == 0:  # only the first fold's per-epoch curve is reported (and pruned on)
                 trial.report(ratio, epoch)
                 last["step"] = epoch
                 if trial.should_prune():
@@ -136,8 +147,10 @@ def _actor_takes(view_path: Path, actor: str):
 
     from .stage import take_cache
 
+    from dag.yamlio import read_bounded
+
     shards = view_path.parent.parent
-    view = json.loads(view_path.read_text(encoding="utf-8"))
+    view = json.loads(read_bounded(view_path, str(view_path)))
     if view.get("actor") != actor:
         raise ValueError(f"{view_path}: describes actor {view.get('actor')!r}, not {actor!r}")
     cache = take_cache(shards.parent)

@@ -12,11 +12,12 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import asdict
 from typing import Any
 
-from .crossval import config, cross_validate
+from .crossval import cross_validate
 from .space import SEARCHABLE, Dimension
+from .trainer import config
+from .tune import profile_point
 
 
 def _ray_space(dims: list[Dimension]) -> dict[str, Any]:
@@ -49,12 +50,11 @@ def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, op
     from ray.tune.search.optuna import OptunaSearch
 
     dims = [d for d in opts["dimensions"] if d.name not in fixed]
-    own = asdict(config(kind, hidden, base))
-    default = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
+    default = profile_point(kind, hidden, base, dims)
     threads = int(base.get("threads", 1) or 1)
     width = max(1, min(int(opts["batch"]), int(opts["trials"])))  # declared, never the cluster's free CPUs: same results anywhere
     searcher = OptunaSearch(metric="ratio", mode="min", seed=opts["seed"],
-                            points_to_evaluate=[default] if len(default) == len(dims) else None)
+                            points_to_evaluate=[default] if default is not None else None)
     searcher = ConcurrencyLimiter(searcher, max_concurrent=width, batch=True)
     trainable = tune.with_resources(tune.with_parameters(_trial, takes=takes, folds=folds, base=base, kind=kind,
                                                          hidden=hidden, fixed=fixed), {"cpu": threads})
