@@ -174,6 +174,16 @@ def motion_table(report: dict, models: dict) -> str:
             f'<table class="sortable"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
 
 
+def _short(cell: str) -> str:
+    """A trials.csv cell as shown: a real number to 4 significant digits (the CSV keeps them all), else as written."""
+    if "." not in cell:
+        return cell
+    try:
+        return f"{float(cell):.4g}"
+    except ValueError:
+        return cell
+
+
 def tune_tables(report: dict) -> str:
     """Per actor, the tune stage's cross-validated estimate and every trial (settings, fold gains, state)."""
     parts = []
@@ -189,7 +199,7 @@ def tune_tables(report: dict) -> str:
         if rows:
             cols = list(rows[0])
             table = ("<table><thead><tr>" + "".join(f"<th>{_e(c)}</th>" for c in cols) + "</tr></thead><tbody>"
-                     + "".join("<tr>" + "".join(f"<td>{_e(r.get(c, ''))}</td>" for c in cols) + "</tr>" for r in rows)
+                     + "".join("<tr>" + "".join(f"<td>{_e(_short(r.get(c, '')))}</td>" for c in cols) + "</tr>" for r in rows)
                      + "</tbody></table>")
         parts.append(head + notes + table)
     return "".join(parts) or '<p class="note">No tune stage outcome (the pipeline has no tune stage).</p>'
