@@ -1,7 +1,6 @@
-"""Each item's state from the records alone (lock, failure record, hash cache): done, stale with why, failed, not run.
+"""Each item's state from the records (lock, failure record, hash cache): done, stale with why, failed, not run.
 
-Nothing is rehashed: a file whose stat no longer matches the hash cache counts as changed, which `a2f status`
-(hashing it) may later find it is not.
+A file is read only when its stat says it may have changed since its item ran (see _Peek); nothing is cached.
 """
 
 from __future__ import annotations
@@ -35,7 +34,8 @@ class _Peek(HashCache):
 
     With every file's stat matching its hash-cache entry, the recorded hash is compared exactly. Otherwise (files
     hashed within the racy window at commit are not cached, a copied workspace has new inodes) the path counts
-    as unchanged when its file count and size are as recorded and no file is newer than the entry's run.
+    as unchanged when its file count and size are as recorded and no file is newer than the entry's run; a file
+    that is newer is read and hashed, so a clock step or a touched file is never reported as a modified out.
     """
 
     def unchanged(self, rel: str, recorded: dict, since_ns: int) -> bool | None:
@@ -54,9 +54,11 @@ class _Peek(HashCache):
         pairs, size, missing = self._cached_digests(files)
         if len(files) != int(recorded.get("nfiles", 1) if is_dir else 1) or size != int(recorded.get("size", -1)):
             return False
-        if not missing:  # every file's hash known: the exact answer
-            return (folder_hash(base, pairs) if is_dir else pairs[0][1]) == recorded.get("hash")
-        return all(fst.st_mtime_ns <= since_ns for _, fst in files)  # nothing written since the entry's run
+        if missing and all(fst.st_mtime_ns <= since_ns for _, fst in files):
+            return True  # nothing written since the entry's run
+        for i in missing:  # a file newer than the run (or the clock stepped back): its bytes decide, never its stat
+            pairs[i] = (files[i][0], self.file_hash(*files[i]))
+        return (folder_hash(base, pairs) if is_dir else pairs[0][1]) == recorded.get("hash")
 
     @property
     def root_s(self) -> str:
