@@ -21,7 +21,7 @@ _TYPES = {  # field -> accepted JSON types (bool is never a number here)
     "split": (str, type(None)), "fps": _NUMBER, "camera": dict, "calibration": (dict, type(None)),
     "capture_start": _NUMBER, "capture_end": _NUMBER, "solver": str, "solver_time_shift_s": _NUMBER, "video": dict, "source": str, "state": str,
     "audio.file": str, "audio.sample_rate": int, "audio.channels": int, "audio.first_sample_time": _NUMBER,
-    "audio.xruns": int, "audio.locked": bool, "counts.frames": int, "counts.dropped_frames": int,
+    "audio.xruns": int, "audio.locked": bool, "audio.placement": str, "counts.frames": int, "counts.dropped_frames": int,
     "counts.audio_xruns": int,
 }
 
@@ -67,6 +67,7 @@ class AudioInfo:
     first_sample_time: float = 0.0  # capture clock, seconds, as the host measured it
     xruns: int = 0
     locked: bool = False  # the export's frames are counted from this audio's first sample: checked, never shifted
+    placement: str = ""  # how first_sample_time was found when not stamped by the host (written only when set)
 
 
 @dataclass
@@ -105,7 +106,10 @@ class Session:
 
     def to_json(self) -> str:
         """Canonical JSON text."""
-        return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+        doc = asdict(self)
+        if not doc["audio"]["placement"]:  # unset: session.json as before the field existed
+            del doc["audio"]["placement"]
+        return json.dumps(doc, indent=2, sort_keys=False) + "\n"
 
     def write(self, folder: Path) -> Path:
         """Write session.json into a take folder (durably: a crash leaves the old or the new)."""

@@ -234,9 +234,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
     p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift, names + matrix...) with its audio as a take")
-    p.add_argument("--solver", required=True, metavar="FILE", help="CSV (Faceshift-style, Live Link Face, or rig names as header), .npy or .npz")
-    p.add_argument("--audio", required=True, metavar="FILE.wav", help="the take's audio (any rate; resampled to 44.1 kHz by align)")
-    p.add_argument("--subset", required=True, help="data set (declared in the catalog, or registered now)")
+    p.add_argument("--solver", metavar="FILE", help="CSV (Faceshift-style, Live Link Face, or rig names as header), .npy or .npz")
+    p.add_argument("--audio", metavar="FILE.wav", help="the take's audio (any rate; resampled to 44.1 kHz by align)")
+    p.add_argument("--livelink", metavar="FOLDER_OR_ZIP", help="a Live Link Face take folder or export zip (instead of --solver/--audio)")
+    p.add_argument("--subset", help="data set (declared in the catalog, or registered now; --livelink: default the slate)")
     p.add_argument("--take", help="take name (default: from the solver file name)")
     p.add_argument("--actor", help="whose face (default: the subset's actor, or the subset's name for a new subset)")
     p.add_argument("--rig", help="rig name: faceshift51, arkit52, one in the catalog, or a new one with --channel-names")
@@ -248,6 +249,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
     p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
+
+    p = sub.add_parser("add-takes", help="add every Live Link Face take folder and LiveLinkFace_*.zip under a folder")
+    p.add_argument("dir", metavar="DIR", help="a day's export from the Live Link Face app")
+    p.add_argument("--subset", help="data set of every take (default: each take's slate)")
+    p.add_argument("--actor", help="whose face (default: the subset's actor, or the subset's name for a new subset)")
+    p.add_argument("--split", choices=["train", "validation", "test"], help="pin every take's split")
+    p.set_defaults(func=_plugin("dataset.livelink_take", "cmd_add_takes"))
 
     p = sub.add_parser("metrics", help="held-out RMSE per model and set; diff against another run or git revision",
                        description="a2f metrics show [RUN]  |  a2f metrics diff OLD [NEW]: RUN, OLD and NEW are run folders "
@@ -358,6 +366,7 @@ EXAMPLES = {  # one per command, shown at the end of its --help
     "simulate": "a2f simulate raw --subsets F1,M1 --minutes 2 --video none",
     "capture": "a2f capture --replay fixtures/F1/sim-000 --out raw/F1/sim-000",
     "add-take": "a2f add-take --solver take07.csv --audio take07.wav --subset M1 --take t07",
+    "add-takes": "a2f add-takes ~/Downloads/LiveLinkFace-2026-12-19",
     "metrics": "a2f metrics diff HEAD~1 --changed",
     "takes": "a2f takes --subset M1 --format csv > m1.csv",
     "show": "a2f show M1/sim-003",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +43,9 @@ class TakeSpec:
     fps: float | None = None
     split: str | None = None
     audio_offset_s: float = 0.0
+    placement: str = ""  # how audio_offset_s was found (session.json audio.placement; empty: given or 0)
+    camera: dict[str, str] = field(default_factory=dict)  # more about the device, kept in session.json `camera`
+    records: dict[str, str] = field(default_factory=dict)  # file name -> text, written into the take folder
 
 
 def _check_names(spec: TakeSpec) -> None:
@@ -200,13 +203,15 @@ def _write_take(tmp: Path, take_id: str, spec: TakeSpec, kept: TakeSpec, checked
         np.save(tmp / NAMES_FILE, np.array(rig.channels))
     if rig.name not in BUILTIN:
         write_rig(tmp, rig)
+    for name, text in spec.records.items():
+        durable.write_text(tmp / name, text)
     fps = float(spec.fps or report.fps_estimate or 30.0)
     session = Session(
         take_id=take_id, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
         rig=rig.name, split=spec.split, fps=fps, solver=kept.solver.name,
-        camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name},
+        camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name, **spec.camera},
         audio=AudioInfo(kept.audio.name, int(info.rate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
-                        locked=report.format == "matrix"),
+                        locked=report.format == "matrix", placement=spec.placement),
         capture_start=float(times[0]), capture_end=float(times[-1]),
         counts=Counts(frames=int(table.num_rows), dropped_frames=0, audio_xruns=0), source="add-take",
     )
@@ -217,9 +222,16 @@ def cmd_add_take(args: argparse.Namespace) -> int:
     """CLI entry of `a2f add-take`."""
     from dag.errors import UserError
 
+    if getattr(args, "livelink", None):
+        from .livelink_take import cmd_add_livelink
+
+        return cmd_add_livelink(args)
     root = Path(args.C).resolve()
     if not (root / "pipelines.yaml").is_file():
         raise UserError(f"{root}: no pipelines.yaml here (use -C WORKSPACE, or 'a2f init DIR --no-simulator')", code=2)
+    for flag, value in (("--solver", args.solver), ("--audio", args.audio), ("--subset", args.subset)):
+        if value is None:
+            raise UserError(f"{flag}: required (or --livelink FOLDER_OR_ZIP for a Live Link Face take)", code=2)
     for flag, path in (("--solver", args.solver), ("--audio", args.audio), ("--channel-names", args.channel_names)):
         if path is not None and not Path(path).is_file():
             raise UserError(f"{flag} {path}: no such file", code=2)

@@ -45,6 +45,7 @@ class AlignReport:
     mouth_channels: list[str]  # the rig's mouth-opening channels the offset check used (none: not checked)
     session_source: str = ""  # session.json `source`: capture | replay | simulate | add-take
     audio_clock: bool = False  # an audio clock (audio_clock.csv) was recorded and fitted: drift measured
+    placement: str = ""  # how session.json's first-sample time was found, when it says (Live Link timecodes)
 
 
 @dataclass
@@ -123,6 +124,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source != "add-take" else 0.0,
         clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
+        placement=session.audio.placement if source != AUDIO_CLOCK else "",
     )
     return out, placed, report
 
