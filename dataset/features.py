@@ -34,6 +34,7 @@ class FeatureParams:
     top_db: float | None = None
     delta_width: int = 9
     window_frames: int = 64  # the network's input: 64 feature frames, about 2.13 s centred on the frame
+    lpc: bool = True  # also FACEGOOD-style LPC features (dataset/lpc.py), the input of `facegood` models
 
     @property
     def dim(self) -> int:

@@ -20,7 +20,8 @@ from dag.errors import InputError, show
 
 from .features import pad_for_windows
 from .remote import LAYOUT, LAYOUT_FIELD, object_key
-from .schema import SHARD_VERSION, matrix
+from .lpc import LPC_DIM
+from .schema import SHARD_VERSION, SHARD_VERSIONS_READ, matrix
 from .shard import MANIFEST, sha256_file
 
 
@@ -40,6 +41,7 @@ class TakeArrays:
     valid: np.ndarray  # (n,) bool
     rig: str = "faceshift51"
     padded: np.ndarray | None = None  # features padded for 64-frame windows, when loaded from a cache (features: a view)
+    lpc: np.ndarray | None = None  # (n, 128) float32 FACEGOOD-style LPC (dataset/lpc.py); None: the shard has no lpc column
 
     def padded_for(self, window: int) -> np.ndarray:
         """The features padded for windows of `window` frames (the cached array when it fits, else a copy)."""
@@ -127,7 +129,7 @@ def read_manifest(root) -> dict:
             raise ValueError(f"{path}: missing (not a shard dataset; push one with `a2f push`)") from None
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(manifest, dict) or manifest.get("schema_version") != SHARD_VERSION:
+    if not isinstance(manifest, dict) or manifest.get("schema_version") not in SHARD_VERSIONS_READ:
         raise ValueError(f"{path}: shard schema {manifest.get('schema_version') if isinstance(manifest, dict) else None!r}, expected {SHARD_VERSION}; rerun shard")
     if manifest.get(LAYOUT_FIELD, LAYOUT) != LAYOUT:
         raise ValueError(f"{path}: {LAYOUT_FIELD} {show(manifest.get(LAYOUT_FIELD))}, this a2f reads {LAYOUT}; update a2f")
@@ -220,7 +222,7 @@ def one_rig(manifest: dict, subsets: list[str], where: str) -> str:
 
 
 TAKE_COLUMNS = ["take", "frame", "mfcc", "blendshapes", "mask", "valid"]
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"  # 2: a take's lpc array beside its others, takes.json a record ({"takes", "lpc"})
 CACHE_WINDOW = 64  # the cached features are padded for windows of this many frames (the paper's)
 
 
@@ -251,8 +253,8 @@ def load_takes(root, subsets: list[str] | None = None, split: str | None = None,
             if not store.remote and sha256_file(Path(store.base) / key) != listed[rel]["sha256"]:
                 raise ValueError(_differs(store, key))  # a cached copy never hides an edited local file
             takes = _cached(Path(cache), listed[rel]["sha256"], read)
-        out += [TakeArrays(take, subset, a["features"], a["targets"], a["mask"], a["valid"], rig, a.get("padded"))
-                for take, a in takes if len(a["valid"])]
+        out += [TakeArrays(take, subset, a["features"], a["targets"], a["mask"], a["valid"], rig, a.get("padded"),
+                           a.get("lpc")) for take, a in takes if len(a["valid"])]
     return sorted(out, key=lambda t: t.take)
 
 
@@ -262,20 +264,23 @@ def _read_file(data: bytes, dim: int, width: int) -> list[tuple[str, dict[str, n
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pq.read_table(pa.BufferReader(data), columns=TAKE_COLUMNS)
+    has_lpc = "lpc" in pq.read_schema(pa.BufferReader(data)).names
+    table = pq.read_table(pa.BufferReader(data), columns=TAKE_COLUMNS + ["lpc"] * has_lpc)
     table = table.sort_by([("take", "ascending"), ("frame", "ascending")])
     takes = table.column("take").to_numpy(zero_copy_only=False)
     feats = np.array(table.column("mfcc").combine_chunks().flatten(), dtype=np.float32).reshape(-1, dim)
     targets = matrix(table.column("blendshapes"), width, np.float32)
     mask = matrix(table.column("mask"), width, bool)
     valid = np.array(table.column("valid").to_numpy(zero_copy_only=False), dtype=bool)
+    lpc = matrix(table.column("lpc"), LPC_DIM, np.float32) if has_lpc else None
     bounds = np.flatnonzero(np.r_[True, takes[1:] != takes[:-1], True]) if len(takes) else np.array([0])
     return [(str(takes[lo]), {"features": feats[lo:hi], "targets": targets[lo:hi], "mask": mask[lo:hi],
-                              "valid": valid[lo:hi]}) for lo, hi in zip(bounds[:-1], bounds[1:])]
+                              "valid": valid[lo:hi], **({"lpc": lpc[lo:hi]} if has_lpc else {})})
+            for lo, hi in zip(bounds[:-1], bounds[1:])]
 
 
 def _cached(cache: Path, sha: str, read) -> list[tuple[str, dict[str, np.ndarray]]]:
-    """A part file's takes memory-mapped from `cache/v1/<sha256>/`, written first when absent (each take's features
+    """A part file's takes memory-mapped from `cache/v2/<sha256>/`, written first when absent (each take's features
     padded for 64-frame windows, its own features a view into them); an entry that fails its check is set aside and
     written again."""
     folder = cache / f"v{CACHE_VERSION}" / sha
@@ -295,12 +300,13 @@ def _fill(folder: Path, takes: list[tuple[str, dict[str, np.ndarray]]]) -> None:
 
     from dag import durable
 
+    has_lpc = bool(takes) and all("lpc" in a for _, a in takes)
     with durable.placing_once(folder) as tmp:  # two trainings may fill the same take at once
         for i, (_, a) in enumerate(takes):
             np.save(tmp / f"{i}.padded.npy", pad_for_windows(a["features"], CACHE_WINDOW), allow_pickle=False)
-            for n in ("targets", "mask", "valid"):
+            for n in ("targets", "mask", "valid") + ("lpc",) * has_lpc:
                 np.save(tmp / f"{i}.{n}.npy", a[n], allow_pickle=False)
-        (tmp / "takes.json").write_text(json.dumps([t for t, _ in takes]))
+        (tmp / "takes.json").write_text(json.dumps({"takes": [t for t, _ in takes], "lpc": has_lpc}))
 
 
 def _set_aside(folder: Path) -> None:
@@ -322,24 +328,28 @@ def _open_entry(folder: Path) -> list[tuple[str, dict[str, np.ndarray]]]:
     """A cache entry's takes, each file's header and length checked against the take's frame count."""
     import json
 
-    names = json.loads((folder / "takes.json").read_text())
-    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise ValueError("takes.json: not a list of take names")
+    record = json.loads((folder / "takes.json").read_text())
+    names = record.get("takes") if isinstance(record, dict) else None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names) or not isinstance(record.get("lpc"), bool):
+        raise ValueError("takes.json: not a record of take names and whether they have LPC")
     out = []
     for i, take in enumerate(names):
-        a = _mapped(folder, i)
+        a = _mapped(folder, i, record["lpc"])
         n = len(a["valid"])
         kinds = {k: (v.dtype, v.shape[0]) for k, v in a.items() if k != "features"}
-        if kinds != {"padded": (np.float32, n + CACHE_WINDOW - 1), "targets": (np.float32, n), "mask": (np.bool_, n),
-                     "valid": (np.bool_, n)} or a["padded"].ndim != 2 or a["targets"].shape != a["mask"].shape:
+        want = {"padded": (np.float32, n + CACHE_WINDOW - 1), "targets": (np.float32, n), "mask": (np.bool_, n),
+                "valid": (np.bool_, n), **({"lpc": (np.float32, n)} if record["lpc"] else {})}
+        if kinds != want or a["padded"].ndim != 2 or a["targets"].shape != a["mask"].shape or \
+                ("lpc" in a and a["lpc"].shape != (n, LPC_DIM)):
             raise ValueError(f"take {i}: arrays of unequal lengths or kinds")
         out.append((take, a))
     return out
 
 
-def _mapped(folder: Path, i: int) -> dict[str, np.ndarray]:
+def _mapped(folder: Path, i: int, lpc: bool = False) -> dict[str, np.ndarray]:
     """One cached take's arrays, memory-mapped copy-on-write (writable, yet the file is never changed)."""
-    out = {n: np.load(folder / f"{i}.{n}.npy", mmap_mode="c", allow_pickle=False) for n in ("padded", "targets", "mask", "valid")}
+    names = ("padded", "targets", "mask", "valid") + ("lpc",) * lpc
+    out = {n: np.load(folder / f"{i}.{n}.npy", mmap_mode="c", allow_pickle=False) for n in names}
     half = CACHE_WINDOW // 2
     out["features"] = out["padded"][half: len(out["padded"]) - (CACHE_WINDOW - half - 1)]
     return out

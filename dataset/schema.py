@@ -9,9 +9,13 @@ import pyarrow as pa
 
 from capture.rigs import Rig
 
+from .lpc import LPC_DIM
+
 IMPORTED_VERSION = 2  # 2: width and channel names from the take's rig (v1: Faceshift's 51)
 ALIGNED_VERSION = 2
-SHARD_VERSION = 3  # 2: variable-width targets, rig and actor per subset in the manifest; 3: one file per take
+SHARD_VERSION = 4  # 2: variable-width targets, rig and actor per subset in the manifest; 3: one file per take;
+# 4: an optional `lpc` column (features.lpc), FACEGOOD-style LPC per frame; v3 datasets still load (without it)
+SHARD_VERSIONS_READ = (3, 4)
 
 
 def _meta(kind: str, version: int, rig: Rig | None) -> dict[str, str]:
@@ -58,20 +62,21 @@ IMPORTED = pa.schema([], metadata=_meta("imported", IMPORTED_VERSION, None))  # 
 ALIGNED = pa.schema([], metadata=_meta("aligned", ALIGNED_VERSION, None))
 
 
-def shard_schema(n_features: int) -> pa.Schema:
-    """One row per video frame: features, targets and masks of one take (targets as wide as the subset's rig)."""
-    return pa.schema(
-        [
-            pa.field("take", pa.string(), nullable=False),
-            pa.field("frame", pa.int64(), nullable=False),
-            pa.field("time", pa.float64(), nullable=False),
-            pa.field("mfcc", pa.list_(pa.float32(), n_features), nullable=False),
-            pa.field("blendshapes", pa.list_(pa.float32()), nullable=False),  # 0-100, the subset's rig order
-            pa.field("mask", pa.list_(pa.bool_()), nullable=False),
-            pa.field("valid", pa.bool_(), nullable=False),
-        ],
-        metadata={"a2f.table": "shard", "a2f.version": str(SHARD_VERSION)},
-    )
+def shard_schema(n_features: int, lpc: bool = False) -> pa.Schema:
+    """One row per video frame: features, targets and masks of one take (targets as wide as the subset's rig); with
+    `lpc`, the frame's LPC features too."""
+    fields = [
+        pa.field("take", pa.string(), nullable=False),
+        pa.field("frame", pa.int64(), nullable=False),
+        pa.field("time", pa.float64(), nullable=False),
+        pa.field("mfcc", pa.list_(pa.float32(), n_features), nullable=False),
+        pa.field("blendshapes", pa.list_(pa.float32()), nullable=False),  # 0-100, the subset's rig order
+        pa.field("mask", pa.list_(pa.bool_()), nullable=False),
+        pa.field("valid", pa.bool_(), nullable=False),
+    ]
+    if lpc:
+        fields.append(pa.field("lpc", pa.list_(pa.float32(), LPC_DIM), nullable=False))  # dataset/lpc.py's layout
+    return pa.schema(fields, metadata={"a2f.table": "shard", "a2f.version": str(SHARD_VERSION)})
 
 
 def rig_of(table: pa.Table, path: str) -> Rig:

@@ -20,6 +20,7 @@ from capture.session import Session
 from . import splits as S
 from .audio import read_mono
 from .features import FeatureParams, mfcc
+from .lpc import LPC_DIM, lpc_frames
 from .schema import ALIGNED, SHARD_VERSION, check, fixed_list, rig_of, shard_schema
 from .sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
@@ -31,7 +32,7 @@ TAKE_META = b"a2f.take"  # the take's subset, actor, face region, pinned split a
 
 
 def take_features(aligned: Path, take_id: str, p: FeatureParams) -> tuple[pa.Table, Rig]:
-    """One take's shard rows (MFCC of its aligned audio beside its aligned targets) and its rig."""
+    """One take's shard rows (MFCC, and LPC with features.lpc, of its aligned audio beside its aligned targets) and its rig."""
     path = aligned / "frames.parquet"
     frames = pq.ParquetFile(path).read()  # one file: no pyarrow.dataset import
     check(frames, ALIGNED, str(path))
@@ -43,20 +44,19 @@ def take_features(aligned: Path, take_id: str, p: FeatureParams) -> tuple[pa.Tab
     if len(audio) != k * SAMPLES_PER_FRAME:
         raise ValueError(f"{aligned}: audio has {len(audio)} samples for {k} frames (rerun align)")
     feats = mfcc(audio, k, p)
-    schema = shard_schema(p.dim)
-    table = pa.table(
-        {
-            "take": pa.array([take_id] * k, pa.string()),
-            "frame": frames.column("frame"),
-            "time": frames.column("time"),
-            "mfcc": fixed_list(feats, p.dim, pa.float32()),
-            "blendshapes": frames.column("values").cast(schema.field("blendshapes").type),
-            "mask": frames.column("mask").cast(schema.field("mask").type),
-            "valid": frames.column("valid"),
-        },
-        schema=schema,
-    )
-    return table, rig
+    schema = shard_schema(p.dim, lpc=p.lpc)
+    columns = {
+        "take": pa.array([take_id] * k, pa.string()),
+        "frame": frames.column("frame"),
+        "time": frames.column("time"),
+        "mfcc": fixed_list(feats, p.dim, pa.float32()),
+        "blendshapes": frames.column("values").cast(schema.field("blendshapes").type),
+        "mask": frames.column("mask").cast(schema.field("mask").type),
+        "valid": frames.column("valid"),
+    }
+    if p.lpc:
+        columns["lpc"] = fixed_list(lpc_frames(audio, k), LPC_DIM, pa.float32())
+    return pa.table(columns, schema=schema), rig
 
 
 def run_features(params: dict, ctx) -> None:
@@ -70,7 +70,8 @@ def run_features(params: dict, ctx) -> None:
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), TAKE_META: json.dumps(info).encode()})
     pq.write_table(table, ctx.outs[0] / FEATURES_FILE, compression="zstd", row_group_size=1 << 16)
     (ctx.outs[0] / FEATURES_SHA).write_text(sha256_file(ctx.outs[0] / FEATURES_FILE) + "\n", encoding="utf-8")
-    ctx.log.info("features %s: %d frames x %d, %s rig %s", ctx.item, table.num_rows, p.dim, session.face_region, rig.name)
+    ctx.log.info("features %s: %d frames x %d%s, %s rig %s", ctx.item, table.num_rows, p.dim,
+                 f" + {LPC_DIM} LPC" if p.lpc else "", session.face_region, rig.name)
 
 
 def sha256_file(path: Path) -> str:

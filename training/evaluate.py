@@ -23,8 +23,8 @@ PAPER_TABLE1 = {  # Tian, Yuan, Liu 2019, Table 1 (their data, for reference onl
     "bilstm_attn_256": {"mean": 0.2891, "F1": 0.1817, "F2": 0.2336, "F3": 0.2819, "F4": 0.3648, "M1": 0.3624, "M2": 0.3104},
     "bilstm_attn_512": {"mean": 0.2883, "F1": 0.1821, "F2": 0.2328, "F3": 0.2798, "F4": 0.3661, "M1": 0.3589, "M2": 0.3098},
 }
-ROW_ORDER = ["hmm", "ridge", "lstm", "bilstm_attn", "mean_pose"]  # row groups, in Table 1's order; sizes ascending within
-LABELS = {"hmm": "HMM", "ridge": "ridge", "lstm": "LSTM", "mean_pose": "mean pose"}
+ROW_ORDER = ["hmm", "ridge", "lstm", "facegood", "bilstm_attn", "mean_pose"]  # row groups, Table 1's order first; sizes ascending within
+LABELS = {"hmm": "HMM", "ridge": "ridge", "lstm": "LSTM", "facegood": "FACEGOOD", "mean_pose": "mean pose"}
 SETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the paper's sets come first in a table; any others follow
 MOVING_STD = 0.01  # a channel "moves" on a take set when its truth's std (0-1 scale) is above this
 MOTION_STD = 0.05  # motion_summary's medians are over the channels whose truth std (0-1 scale) is above this
@@ -36,7 +36,7 @@ def model_key(model_dir: Path) -> str:
 
 
 def _kind(key: str) -> tuple[str, int]:
-    m = re.match(r"^(lstm|bilstm_attn)_(\d+)$", key)
+    m = re.match(r"^(lstm|bilstm_attn|facegood)_(\d+)$", key)
     return (m.group(1), int(m.group(2))) if m else (key, 0)
 
 
@@ -51,8 +51,8 @@ def label(key: str) -> str:
     kind, size = _kind(key)
     if kind == "bilstm_attn":
         return f"ours-{size}"
-    if kind == "lstm":
-        return f"LSTM ({size})"
+    if kind in ("lstm", "facegood") and size:
+        return f"{LABELS[kind]} ({size})"
     return LABELS.get(key, key)
 
 
@@ -95,9 +95,11 @@ def load_model(model_dir: Path, rig: Rig) -> Model:
         return Model(key, actor, rig, lambda takes: [np.clip(lin.predict(t.features), 0, 1) for t in takes])
     from .infer import Animator
 
+    from .inputs import inputs
+
     a = Animator.load(model_dir / "best.pt")
-    return Model(key, actor, a.rig, lambda takes: [np.clip(p, 0, 1) for p in
-                                                   predict_takes(a.net, takes, a.mean, a.std, window=a.params.window_frames)])
+    return Model(key, actor, a.rig, lambda takes: [np.clip(p, 0, 1) for p in predict_takes(
+        a.net, inputs(takes, a.kind, str(model_dir)), a.mean, a.std, window=a.params.window_frames)])
 
 
 def _models(models: Path, manifest: dict) -> dict[str, list[Model]]:

@@ -1,4 +1,5 @@
-"""`a2f export`: a bilstm_attn checkpoint as ONNX (normalisation folded in), checked against PyTorch with onnxruntime."""
+"""`a2f export`: a bilstm_attn or facegood checkpoint as ONNX (normalisation folded in), checked against PyTorch with
+onnxruntime."""
 
 from __future__ import annotations
 
@@ -11,10 +12,13 @@ import torch
 from dag import durable
 
 from .infer import Animator
+from .inputs import source
+
+EXPORTED_KINDS = ("bilstm_attn", "facegood")
 
 
 class Exported(torch.nn.Module):
-    """Raw 64 x 39 MFCC windows in, the rig's channels (0-1, clamped) out."""
+    """Raw input windows in (64 x 39 MFCC, or 16 x 128 LPC for facegood), the rig's channels (0-1, clamped) out."""
 
     def __init__(self, animator: Animator) -> None:
         super().__init__()
@@ -23,7 +27,7 @@ class Exported(torch.nn.Module):
         self.register_buffer("std", animator.std.clone())
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
-        """(batch, 64, 39) to (batch, channels)."""
+        """(batch, window, dim) to (batch, channels)."""
         return self.net((windows - self.mean) / self.std).clamp(0, 1)
 
 
@@ -35,11 +39,13 @@ def _label(path: Path, animator: Animator) -> None:
 
     model = onnx.load(str(path))
     meta = {"a2f.rig": animator.rig.name, "a2f.channels": json.dumps(list(animator.rig.channels)),
-            "a2f.features": json.dumps({"window_frames": animator.params.window_frames, "dim": animator.params.dim})}
+            "a2f.features": json.dumps({"window_frames": animator.params.window_frames, "dim": int(animator.mean.shape[0]),
+                                        "input": source(animator.kind).column})}
     for key, value in meta.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = key, value
-    model.graph.doc_string = f"a2f {animator.kind}: MFCC windows -> {animator.rig.width} channels of rig {animator.rig.name}"
+    model.graph.doc_string = (f"a2f {animator.kind}: {source(animator.kind).column.upper()} windows -> {animator.rig.width} "
+                              f"channels of rig {animator.rig.name}")
     onnx.save(model, str(path))
 
 
@@ -48,11 +54,11 @@ def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
     import onnxruntime as ort
 
     animator = Animator.load(checkpoint)
-    if animator.kind != "bilstm_attn":
-        raise ValueError(f"{checkpoint}: a {animator.kind} model; export takes bilstm_attn checkpoints")
+    if animator.kind not in EXPORTED_KINDS:
+        raise ValueError(f"{checkpoint}: a {animator.kind} model; export takes {' or '.join(EXPORTED_KINDS)} checkpoints")
     module = Exported(animator).eval()
-    p = animator.params
-    sample = animator.mean + animator.std * torch.randn(8, p.window_frames, p.dim, generator=torch.Generator().manual_seed(0))
+    p, dim = animator.params, int(animator.mean.shape[0])
+    sample = animator.mean + animator.std * torch.randn(8, p.window_frames, dim, generator=torch.Generator().manual_seed(0))
     with durable.replacing(out) as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -63,7 +69,7 @@ def export(checkpoint: Path, out: Path, tolerance: float = 1e-4) -> float:
         session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
         worst = 0.0
         for batch in (1, 8, 33):
-            x = animator.mean + animator.std * torch.randn(batch, p.window_frames, p.dim, generator=torch.Generator().manual_seed(batch))
+            x = animator.mean + animator.std * torch.randn(batch, p.window_frames, dim, generator=torch.Generator().manual_seed(batch))
             with torch.no_grad():
                 ref = module(x).numpy()
             got = session.run(None, {"windows": x.numpy().astype(np.float32)})[0]

@@ -14,7 +14,7 @@ import torch
 
 from capture.rigs import Rig, builtin, mapping
 from dag.escape import csv_line
-from dataset.features import FeatureParams, cepstra, framed_mel_power, mfcc, pad_for_windows, with_deltas
+from dataset.features import FeatureParams, cepstra, framed_mel_power, pad_for_windows, with_deltas
 from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
@@ -112,9 +112,11 @@ def load_audio_44k(path: Path) -> np.ndarray:
 
 
 def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
-    """(frames, channels) on 0-100 at 30 FPS for a whole 44.1 kHz recording."""
+    """(frames, channels) on 0-100 at 30 FPS for a whole 44.1 kHz recording (MFCC or LPC, as the model's kind reads)."""
+    from .inputs import from_audio
+
     k = len(audio) // SAMPLES_PER_FRAME
-    return animator.frames_from_features(mfcc(audio, k, animator.params))
+    return animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
 
 
 class Streamer:
@@ -126,7 +128,12 @@ class Streamer:
     """
 
     def __init__(self, animator: Animator) -> None:
+        from .inputs import source
+
         p = animator.params
+        if source(animator.kind).column != "mfcc":
+            raise ValueError(f"streaming computes MFCC features; a {animator.kind} model reads {source(animator.kind).column}: "
+                             f"run it offline (without --stream)")
         if p.top_db is not None:
             raise ValueError("streaming needs features.top_db: null (clipping depends on the whole take's loudest frame)")
         self.a = animator
@@ -299,7 +306,10 @@ def cmd_infer(args) -> int:
         raise UserError(str(exc), code=2) from None
     t0 = time.perf_counter()
     if args.stream:
-        s = Streamer(animator)
+        try:
+            s = Streamer(animator)
+        except ValueError as exc:
+            raise UserError(str(exc), code=2) from None
         chunk = int(args.chunk_ms / 1000 * SAMPLE_RATE)
         parts = [s.push(audio[i:i + chunk], final=i + chunk >= len(audio)) for i in range(0, len(audio), chunk)]
         values = np.concatenate([p for p in parts if len(p)]) if parts else np.zeros((0, animator.rig.width))

@@ -8,13 +8,13 @@ from typing import Any
 
 from capture.records import read_json
 
-_MODEL = re.compile(r"^(?P<model>mean_pose|hmm|ridge|lstm|bilstm_attn)(?:_(?P<hidden>\d+))?$")
+_MODEL = re.compile(r"^(?P<model>mean_pose|hmm|ridge|lstm|bilstm_attn|facegood)(?:_(?P<hidden>\d+))?$")
 _ACTOR = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-MODELS_HELP = "mean_pose, hmm, ridge, lstm_H, bilstm_attn_H"
+MODELS_HELP = "mean_pose, hmm, ridge, lstm_H, bilstm_attn_H, facegood (or facegood_H: its dense width)"
 
 
 def parse_item(item: str) -> tuple[str, str, int | None]:
-    """Actor, model kind and hidden size of an item like 'F/bilstm_attn_256'."""
+    """Actor, model kind and hidden size of an item like 'F/bilstm_attn_256' (None where the name gives none)."""
     actor, _, model = (item or "").partition("/")
     m = _MODEL.match(model)
     if not _ACTOR.match(actor) or not m:

@@ -148,10 +148,11 @@ def _gains(cfg: TrainConfig, folder: Path, train_takes: list[TakeArrays], val_ta
         return None
     from .gain import fit_gains
     from .infer import Animator
+    from .inputs import inputs
     from .trainer import predict_takes
 
     a = Animator.load(folder / "best.pt")
-    preds = predict_takes(a.net, val_takes, a.mean, a.std, window=cfg.window)
+    preds = predict_takes(a.net, inputs(val_takes, a.kind), a.mean, a.std, window=cfg.window)
     mean = mean_pose(train_takes)
     gains = fit_gains([np.clip(p[t.valid], 0, 1) for p, t in zip(preds, val_takes)],
                       [t.targets[t.valid] / 100.0 for t in val_takes], [t.mask[t.valid] for t in val_takes], mean)
@@ -237,6 +238,9 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
     if kind in ("mean_pose", "hmm", "ridge"):
         summary = _fit_baseline(kind, fitted_on, out, channels, settings)
     else:
+        from .inputs import inputs
+
+        inputs(train_takes + val_takes, kind, str(shards))  # MissingInput names the shards before any training
         cfg = config(kind, hidden, settings)
         work = workdir or out
         if workdir is not None:  # a killed run resumes only on the same shards and settings

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Callable
 
@@ -15,6 +15,7 @@ import torch
 from dataset.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
+from .inputs import inputs, window
 from .losses import total_loss
 from .models.nets import build
 
@@ -44,10 +45,16 @@ class TrainConfig:
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
 
 
-def config(kind: str, hidden: int, settings: dict) -> TrainConfig:
-    """A TrainConfig for a network kind and size from a profile's settings (keys that are not its fields are ignored)."""
+DEFAULT_HIDDEN = {"facegood": 150}  # sizes of kinds whose item name may omit it (FACEGOOD's dense layer)
+
+
+def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
+    """A TrainConfig for a network kind and size from a profile's settings (keys that are not its fields are ignored;
+    a kind with a window of its own, training/inputs.py, keeps it whatever the settings say)."""
     known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
-    return TrainConfig(model=kind, hidden=hidden, **{k: v for k, v in settings.items() if k in known})
+    cfg = TrainConfig(model=kind, hidden=hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden),
+                      **{k: v for k, v in settings.items() if k in known})
+    return replace(cfg, window=window(kind, cfg.window))
 
 
 def mean_pose(takes: list[TakeArrays]) -> np.ndarray:
@@ -136,8 +143,11 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
     resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
     the feature params of the shards) is stored in every checkpoint, for inference and export. With
-    `keep_last` (a refit: no validation takes), best.pt is the last epoch's model.
+    `keep_last` (a refit: no validation takes), best.pt is the last epoch's model. The network reads what its kind
+    reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
     """
+    train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
+    cfg = replace(cfg, window=window(cfg.model, cfg.window))
     rank, world = _dist()
     device = device_for(rank)
     torch.manual_seed(cfg.seed)

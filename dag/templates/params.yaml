@@ -47,6 +47,7 @@ features:
   n_mfcc: 13                # 13 MFCCs + deltas + delta-deltas = the paper's 39
   deltas: 2
   n_mels: 40
+  lpc: true                 # also FACEGOOD-style LPC (4 x 32 coefficients per frame), what `facegood` models read; false: no column
 split:
   seed: 0
   validation: 0.15
@@ -76,7 +77,7 @@ train:
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
             tune: {trials: 30, folds: 5}, hmm: {states: 24, components: 12, audio_features: 13},
-            models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, hmm, ridge, mean_pose]}
+            models: [bilstm_attn_512, bilstm_attn_256, bilstm_attn_128, lstm_256, facegood, hmm, ridge, mean_pose]}
 evaluate:
   preview: true             # render a test take, truth beside the best model, with audio (reports/preview.mp4)
 # Where `a2f run` runs items (flags --executor/--address and A2F_EXECUTOR/A2F_RAY_ADDRESS override this):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dataset.loader import ContiguousRuns, FrameWindows, load_takes
+from dataset.loader import CACHE_VERSION, ContiguousRuns, FrameWindows, load_takes
 from tests.training.conftest import write_tiny_shards
 
 
@@ -48,7 +48,7 @@ def test_a_damaged_cache_entry_is_rebuilt(tmp_path, damage):
     shards = write_tiny_shards(tmp_path / "shards")
     plain = load_takes(shards, ["F1"], "train")
     load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
-    entry = next((tmp_path / "cache" / "v1").iterdir())
+    entry = next((tmp_path / "cache" / f"v{CACHE_VERSION}").iterdir())
     victim = entry / ("takes.json" if damage == "names" else "1.targets.npy")
     if damage == "delete":
         victim.unlink()
@@ -57,3 +57,34 @@ def test_a_damaged_cache_entry_is_rebuilt(tmp_path, damage):
     assert _same(plain, load_takes(shards, ["F1"], "train", cache=tmp_path / "cache"))
     again = load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")  # the rebuilt entry serves
     assert _same(plain, again) and all(isinstance(t.padded, np.memmap) for t in again)
+
+
+def test_the_lpc_column_loads_alike_through_the_cache_and_is_none_without_it(tmp_path):
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",), lpc=True)
+    plain = load_takes(shards, ["F1"], "train")
+    load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
+    again = load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
+    assert [t.lpc.shape for t in plain] == [(240, 128), (240, 128)] and isinstance(again[0].lpc, np.memmap)
+    assert all(np.array_equal(a.lpc, b.lpc) for a, b in zip(plain, again))
+    bare = write_tiny_shards(tmp_path / "bare", subsets=("F1",))
+    assert [t.lpc for t in load_takes(bare, ["F1"], "train", cache=tmp_path / "cache")] == [None, None]
+
+
+def test_a_cache_entry_missing_its_lpc_file_is_rebuilt(tmp_path):
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",), lpc=True)
+    plain = load_takes(shards, ["F1"], "train")
+    load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
+    entry = next((tmp_path / "cache" / f"v{CACHE_VERSION}").iterdir())
+    (entry / "0.lpc.npy").unlink()
+    again = load_takes(shards, ["F1"], "train", cache=tmp_path / "cache")
+    assert all(np.array_equal(a.lpc, b.lpc) for a, b in zip(plain, again)) and (entry / "0.lpc.npy").is_file()
+
+
+def test_a_version_3_dataset_still_loads_without_lpc(tmp_path):
+    import json
+
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",))
+    manifest = json.loads((shards / "_manifest.json").read_text())
+    (shards / "_manifest.json").write_text(json.dumps({**manifest, "schema_version": 3}))
+    takes = load_takes(shards, ["F1"], "train")
+    assert len(takes) == 2 and takes[0].lpc is None and takes[0].features.shape == (240, 39)

@@ -56,7 +56,7 @@ def test_newer_schema_is_refused(shards):
     manifest = json.loads((shards / "_manifest.json").read_text())
     manifest["schema_version"] = 99
     (shards / "_manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match=r"_manifest\.json: shard schema 99, expected 3; rerun shard"):
+    with pytest.raises(ValueError, match=r"_manifest\.json: shard schema 99, expected 4; rerun shard"):
         load_takes(shards, ["F1"], "train")
 
 

@@ -136,3 +136,16 @@ def test_adding_a_take_writes_one_shard_file_and_the_manifest(tmp_path):
     feature = ws / "features" / "X1" / "c" / "frames.parquet"
     assert (ws / "shards" / new[0]).stat().st_ino == feature.stat().st_ino  # linked from its features file
     assert len(pd.read_parquet(ws / "shards")) == sum(v["rows"] for v in after.values())
+
+
+def test_shards_carry_the_lpc_of_the_aligned_audio_unless_features_lpc_is_off(ws):
+    from dataset.audio import read_mono
+    from dataset.features import FeatureParams
+    from dataset.lpc import lpc_frames
+    from dataset.shard import take_features
+
+    take = load_takes(ws / "shards", ["F1"])[0]
+    audio, _ = read_mono(ws / "aligned" / take.take / "audio.wav")
+    assert take.lpc.shape == (len(take.valid), 128) and np.array_equal(take.lpc, lpc_frames(audio, len(take.valid)))
+    table, _ = take_features(ws / "aligned" / take.take, take.take, FeatureParams(lpc=False))
+    assert "lpc" not in table.column_names and table.num_rows == len(take.valid)

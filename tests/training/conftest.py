@@ -15,10 +15,11 @@ from dataset.shard import sha256_file
 
 
 def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2), ("validation", 1), ("test", 1)),
-                      frames=240, seed=0, rig=None, actor=None):
+                      frames=240, seed=0, rig=None, actor=None, lpc=False):
     """shards/subset=S/split=P/part-00000.parquet with learnable targets, and its manifest.
 
-    Faceshift's 51 by default (F* subsets record the lower face, actor F; M* the whole face, actor M).
+    Faceshift's 51 by default (F* subsets record the lower face, actor F; M* the whole face, actor M). With `lpc`, an
+    lpc column too (128 values per frame from the same latent motion as the MFCC).
     """
     rng = np.random.default_rng(seed)
     rig = rig or builtin("faceshift51")
@@ -37,12 +38,14 @@ def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2),
                 feats = (latent @ rng.normal(0, 1, (4, 39)) + rng.normal(0, 0.1, (frames, 39))).astype(np.float32)
                 targets = (50 + 40 * np.tanh(latent @ rng.normal(0, 0.5, (4, width)))).astype(np.float32)
                 mask = np.broadcast_to(np.array(rig.recorded("lower" if lower else "full")), (frames, width))
+                extra = {"lpc": fixed_list((latent @ rng.normal(0, 0.3, (4, 128)) + rng.normal(0, 0.05, (frames, 128)))
+                                           .astype(np.float32), 128, pa.float32())} if lpc else {}
                 tables.append(pa.table({
                     "take": pa.array([take] * frames), "frame": pa.array(np.arange(frames)),
                     "time": pa.array(np.arange(frames) / 30.0), "mfcc": fixed_list(feats, 39, pa.float32()),
                     "blendshapes": fixed_list(targets, width, pa.float32()).cast(pa.list_(pa.float32())),
                     "mask": fixed_list(mask, width, pa.bool_()).cast(pa.list_(pa.bool_())),
-                    "valid": pa.array(np.ones(frames, bool))}, schema=shard_schema(39)))
+                    "valid": pa.array(np.ones(frames, bool)), **extra}, schema=shard_schema(39, lpc=lpc)))
                 manifest["splits"].setdefault(subset, {}).setdefault(split, []).append(take)
             folder = root / f"subset={subset}" / f"split={split}"
             folder.mkdir(parents=True)

@@ -1,4 +1,5 @@
-"""The paper's attention BiLSTM and the LSTM baseline (Fan et al.'s stacked BiLSTM, no attention)."""
+"""The paper's attention BiLSTM and the LSTM baseline (Fan et al.'s stacked BiLSTM, no attention); `build` makes any
+network kind (the FACEGOOD-style CNN lives in facegood.py)."""
 
 from __future__ import annotations
 
@@ -118,7 +119,8 @@ class StackedBiLSTM(OutputPrior):
 
 def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: float = 0.0, window: int = 64,
           position_std: float = 4.0, members: int = 1) -> nn.Module:
-    """A network by model kind, 'bilstm_attn' or 'lstm', with `n_out` outputs (the rig's channels); an Ensemble of `members`."""
+    """A network by model kind, 'bilstm_attn', 'lstm' or 'facegood' (`hidden`: its dense width), with `n_out` outputs
+    (the rig's channels); an Ensemble of `members`."""
     if members > 1:
         from .ensemble import Ensemble
 
@@ -128,4 +130,8 @@ def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: flo
                                position_std=position_std)
     if kind == "lstm":
         return StackedBiLSTM(n_features, hidden, n_out=n_out, dropout=dropout)
+    if kind == "facegood":
+        from .facegood import FacegoodNet
+
+        return FacegoodNet(n_features, n_out=n_out, dense=hidden, dropout=dropout)
     raise ValueError(f"unknown network kind {kind!r}")

@@ -1,0 +1,57 @@
+"""What each network kind reads, in one place: the MFCC column and the profile's window, or FACEGOOD's LPC column
+and its fixed window. Training, evaluation, the CV folds, inference and export all ask here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from dag.errors import InputError
+from dataset.features import FeatureParams, mfcc
+from dataset.lpc import WINDOW_FRAMES, lpc_frames
+from dataset.loader import TakeArrays
+
+
+@dataclass(frozen=True)
+class Source:
+    """A kind's input: the shard column it reads and its window in video frames (None: the profile's `window`)."""
+
+    column: str
+    window: int | None
+
+
+SOURCES = {"facegood": Source("lpc", WINDOW_FRAMES)}  # every other network kind: Source("mfcc", None)
+MFCC = Source("mfcc", None)
+
+
+class MissingInput(InputError):
+    """A model kind's input column is not in the shards."""
+
+
+def source(kind: str) -> Source:
+    """The input a model kind reads."""
+    return SOURCES.get(kind, MFCC)
+
+
+def window(kind: str, configured: int) -> int:
+    """The window (video frames) a kind's network reads: its own fixed one, else the configured one."""
+    return source(kind).window or configured
+
+
+def inputs(takes: list[TakeArrays], kind: str, where: str = "the shards") -> list[TakeArrays]:
+    """The takes with `features` set to what `kind` reads (the same takes for MFCC kinds); MissingInput names the
+    shards and the param when the column is absent."""
+    if source(kind).column == "mfcc":
+        return takes
+    missing = [t.take for t in takes if t.lpc is None]
+    if missing:
+        more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+        raise MissingInput(f"{where}: no lpc column in take {missing[0]}{more}, which a {kind} model reads; "
+                           f"set features.lpc: true in params.yaml and rerun features")
+    return [t if t.features is t.lpc else replace(t, features=t.lpc, padded=None) for t in takes]
+
+
+def from_audio(kind: str, audio: np.ndarray, n_frames: int, params: FeatureParams) -> np.ndarray:
+    """(n_frames, dim) input features of a kind from 44.1 kHz mono audio, as the features stage computes them."""
+    return lpc_frames(audio, n_frames) if source(kind).column == "lpc" else mfcc(audio, n_frames, params)
