@@ -1,4 +1,5 @@
-"""Training losses: masked Huber on the targets plus a smoothness term between adjacent predicted frames."""
+"""Training losses: masked Huber on the targets, a smoothness term between adjacent predicted frames, and a
+velocity term on their frame-to-frame changes."""
 
 from __future__ import annotations
 
@@ -28,10 +29,28 @@ def smoothness(pred: torch.Tensor, mask: torch.Tensor | None = None, eps: float 
     return (1.0 - cos).mean()
 
 
+VELOCITY_DELTA = 0.1  # Huber's delta for frame-to-frame changes (0-1 scale): quadratic up to a tenth of the range
+
+
+def velocity(pred: torch.Tensor, target: torch.Tensor, frame_mask: torch.Tensor) -> torch.Tensor:
+    """Huber (delta 0.1) between predicted and true changes from each frame to the next, over pairs both recorded.
+
+    Not in the paper: an addition measured on FACEGOOD's folds of takes (README, "Does the face move?"); weight 0 is
+    the paper's loss. `pred` and `target` are (runs, frames, channels); `frame_mask` is recorded and valid.
+    """
+    both = (frame_mask[:, 1:] & frame_mask[:, :-1]).to(pred.dtype)
+    per = F.huber_loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1], reduction="none", delta=VELOCITY_DELTA)
+    return (per * both).sum() / both.sum().clamp_min(1.0)
+
+
 def total_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, valid: torch.Tensor,
-               w2: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Huber on valid frames plus w2 x smoothness, for (runs, frames, channels) tensors; returns (total, target, smooth)."""
+               w2: float, w_vel: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Huber on valid frames plus w2 x smoothness plus w_vel x velocity, for (runs, frames, channels) tensors;
+    returns (total, target, smooth)."""
     frame_mask = mask & valid[..., None]
     target_term = masked_huber(pred, target, frame_mask)
     smooth_term = smoothness(pred, mask) if pred.shape[1] > 1 else pred.new_zeros(())
-    return target_term + w2 * smooth_term, target_term, smooth_term
+    total = target_term + w2 * smooth_term
+    if w_vel and pred.shape[1] > 1:
+        total = total + w_vel * velocity(pred, target, frame_mask)
+    return total, target_term, smooth_term

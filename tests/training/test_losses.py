@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from training.losses import masked_huber, smoothness, total_loss
+from training.losses import masked_huber, smoothness, total_loss, velocity
 
 
 def test_huber_is_quadratic_below_delta_and_linear_above():
@@ -44,3 +44,25 @@ def test_total_loss_weights_the_smooth_term_and_skips_invalid_frames():
     total, target_term, smooth_term = total_loss(pred, target, mask, valid, w2=0.25)
     assert float(target_term) == 0.0 and math.isclose(float(smooth_term), 1.0, rel_tol=1e-6)
     assert math.isclose(float(total), 0.25, rel_tol=1e-6)
+
+
+def test_velocity_compares_frame_to_frame_changes_over_pairs_both_recorded():
+    # truth rises 0.0 -> 0.1 -> 0.1; the prediction stays at 0.5: changes (0.1, 0) against (0, 0)
+    target = torch.tensor([[[0.0], [0.1], [0.1]]])
+    pred = torch.full((1, 3, 1), 0.5)
+    mask = torch.ones(1, 3, 1, dtype=torch.bool)
+    # Huber with delta 0.1 at an error of 0.1 is 0.5 * 0.01 = 0.005; mean over the two pairs 0.0025
+    assert math.isclose(float(velocity(pred, target, mask)), 0.0025, rel_tol=1e-5)
+    assert float(velocity(pred + target, target, mask)) < 1e-12  # an offset costs nothing: only changes count
+    mask[0, 1, 0] = False  # frame 1 unrecorded: neither pair counts
+    assert float(velocity(pred, target, mask)) == 0.0
+
+
+def test_total_loss_adds_the_velocity_term_by_its_weight():
+    target = torch.tensor([[[0.0], [0.1], [0.1]]])
+    pred = torch.full((1, 3, 1), 0.05)
+    mask = torch.ones(1, 3, 1, dtype=torch.bool)
+    valid = torch.ones(1, 3, dtype=torch.bool)
+    plain, _, _ = total_loss(pred, target, mask, valid, w2=0.0)
+    weighted, _, _ = total_loss(pred, target, mask, valid, w2=0.0, w_vel=2.0)
+    assert math.isclose(float(weighted - plain), 2.0 * 0.0025, rel_tol=1e-4)
