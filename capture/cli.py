@@ -102,26 +102,35 @@ def _claim(out: Path) -> int:
     return fd  # kept open (and locked) for the rest of the command
 
 
-def cmd_capture(args: argparse.Namespace) -> int:
-    """`a2f capture`: replay a recorded fixture, record from a camera, or recover a killed take."""
+def _recover(folder: Path) -> int:
+    """`a2f capture --recover`: finish a killed take, an OAK capture's or replay's, or a Live Link capture's."""
     from dag.errors import UserError
 
+    from .livelink_live import SOURCE, recover_livelink
+    from .replay import recover_take
     from .session import Session, SessionError
     from .wav import AudioError
 
-    if args.recover:
-        from .replay import recover_take
+    try:
+        session = recover_livelink(folder) if Session.read(folder).source == SOURCE else recover_take(folder)
+    except (SessionError, AudioError) as exc:
+        raise UserError(str(exc), code=2) from None
+    print(f"recovered {folder}: {session.counts.frames} frames, ends at {session.capture_end:.3f} s")
+    return 0
 
-        try:
-            session = recover_take(Path(args.recover))
-        except (SessionError, AudioError) as exc:
-            raise UserError(str(exc), code=2) from None
-        print(f"recovered {args.recover}: {session.counts.frames} frames, ends at {session.capture_end:.3f} s")
-        return 0
+
+def cmd_capture(args: argparse.Namespace) -> int:
+    """`a2f capture`: replay a recorded fixture, record from a camera or the Live Link Face app, or recover a killed take."""
+    from dag.errors import UserError
+
+    from .session import Session, SessionError
+
+    if args.recover:
+        return _recover(Path(args.recover))
     labels = _labels(args)
     if not args.out and not (args.subset and args.take):
         raise UserError("--out DIR (or --subset and --take, for raw/SUBSET/TAKE in the workspace) is required "
-                        "with --replay and --device", code=2)
+                        "with --replay, --device and --livelink", code=2)
     out = Path(args.out) if args.out else Path(args.C) / "raw" / args.subset / args.take
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise UserError(f"--out {out}: exists and is not an empty folder", code=2)
@@ -144,6 +153,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
             raise UserError(str(exc), code=2) from None
         print(f"replayed {fixture} -> {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
         return 0
+    if args.livelink:
+        return _capture_livelink(args, out, labels)
     from . import rig
 
     try:
@@ -156,7 +167,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise UserError("--subset is required for a live capture (the data set the take belongs to)", code=2)
     _claim(out)
     try:
-        session = capture_live(out, device, seconds=args.seconds, subset=labels["subset"],
+        session = capture_live(out, device, seconds=args.seconds or 60.0, subset=labels["subset"],
                                actor=labels.get("actor_id", labels["subset"]), take=labels.get("take_id", out.name),
                                face_region=labels.get("face_region", "full"))
     except RuntimeError as exc:
@@ -165,6 +176,46 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise UserError(f"{exc}" + (f"; what was recorded can be finished with: a2f capture --recover {out}"
                                     if (out / "session.json").exists() else "")) from None
     print(f"captured {out}: {session.counts.frames} frames, {session.counts.dropped_frames} dropped")
+    return 0
+
+
+def _capture_livelink(args: argparse.Namespace, out: Path, labels: dict[str, str]) -> int:
+    """`a2f capture --livelink`: the app's stream and host audio until Ctrl-C, SIGTERM or --seconds."""
+    import signal
+    import threading
+
+    from dag.errors import UserError, show
+
+    from .livelink_live import capture_livelink
+    from .session import SessionError
+
+    if not args.subset:
+        raise UserError("--subset is required for a live capture (the data set the take belongs to)", code=2)
+    if not 0 < args.port < 65536:
+        raise UserError(f"--port {args.port}: not a UDP port (1-65535)", code=2)
+    if args.seconds is not None and not args.seconds > 0:
+        raise UserError(f"--seconds {args.seconds:g}: must be positive", code=2)
+    _claim(out)
+    stop = threading.Event()
+    saved = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        session = capture_livelink(out, labels["subset"], labels.get("actor_id", labels["subset"]),
+                                   labels.get("take_id", out.name), port=args.port, bind=args.bind,
+                                   seconds=args.seconds, stop=stop)
+    except (RuntimeError, SessionError) as exc:
+        nothing = not (out / "journal").is_dir() or not any((out / "journal").iterdir())
+        if nothing:  # no frame arrived (or nothing was written): no take
+            shutil.rmtree(out, ignore_errors=True)
+        raise UserError(f"{exc}" + ("" if nothing else f"; what was received can be finished with: "
+                                                        f"a2f capture --recover {out}"), code=2) from None
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    c = session.counts
+    print(f"captured {out}: {c.frames} frames at {session.fps:g} fps from {show(session.camera.get('subject', ''))}; "
+          f"{c.dropped_frames} dropped, {c.duplicated_packets} duplicated, {c.reordered_packets} reordered, "
+          f"{c.refused_packets} refused (another device), {c.undecodable_packets} not Live Link packets; "
+          f"audio from {session.audio.first_sample_time:.3f} s, curves shifted {session.solver_time_shift_s:+.3f} s")
     return 0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 JOURNAL_DIR = "journal"
 MAGIC = b"A2FJ"
 _HEAD = struct.Struct("<4sqdHHBI")  # magic, seq, timestamp, width, height, kind, payload bytes
-KIND_BGR_PNG, KIND_RAW16 = 0, 1
+KIND_BGR_PNG, KIND_RAW16, KIND_PACKET = 0, 1, 2  # PACKET: a datagram as received (Live Link Face)
 
 
 class Journal:
@@ -42,12 +42,19 @@ class Journal:
                 raise RuntimeError("PNG encoding of a journal frame failed")
             kind, payload = KIND_BGR_PNG, buf.tobytes()
         head = _HEAD.pack(MAGIC, int(seq), float(ts), frame.shape[1], frame.shape[0], kind, len(payload))
+        self._write(stream, head + payload)
+
+    def append_packet(self, stream: str, seq: int, ts: float, payload: bytes) -> None:
+        """Add one datagram's bytes as received, stamped with its arrival time."""
+        self._write(stream, _HEAD.pack(MAGIC, int(seq), float(ts), 0, 0, KIND_PACKET, len(payload)) + payload)
+
+    def _write(self, stream: str, record: bytes) -> None:
         with self._lock:
             fd = self._fds.get(stream)
             if fd is None:
                 fd = os.open(self.dir / f"{stream}.bin", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
                 self._fds[stream] = fd
-        os.write(fd, head + payload)  # one write: a kill leaves whole records and at most one torn tail
+        os.write(fd, record)  # one write: a kill leaves whole records and at most one torn tail
 
     def close(self) -> None:
         """Close the files (the journal stays until `discard`)."""
@@ -88,3 +95,19 @@ def read(folder: Path, stream: str) -> Iterator[tuple[int, float, np.ndarray]]:
                 if frame is None:
                     return
             yield seq, ts, frame
+
+
+def read_packets(folder: Path, stream: str, max_bytes: int) -> Iterator[tuple[int, float, bytes]]:
+    """Datagrams of one stream from a journal, stopping quietly at a torn or corrupt tail (or a record over `max_bytes`)."""
+    path = folder / JOURNAL_DIR / f"{stream}.bin"
+    if not path.is_file():
+        return
+    with open(path, "rb") as fh:
+        while len(head := fh.read(_HEAD.size)) == _HEAD.size:
+            magic, seq, ts, _, _, kind, n = _HEAD.unpack(head)
+            if magic != MAGIC or kind != KIND_PACKET or n > max_bytes:
+                return
+            payload = fh.read(n)
+            if len(payload) < n:
+                return
+            yield seq, ts, payload

@@ -19,20 +19,23 @@ AUDIO_RATE = 48000
 RGB_SIZE, DEPTH_SIZE = (320, 240), (160, 120)
 
 
-def _audio_stream(folder: Path, clock):
-    """A sounddevice input stream writing audio.wav and audio_clock.csv block by block."""
-    try:
-        import sounddevice as sd
-    except (ImportError, OSError) as exc:
-        raise RuntimeError(f"host audio needs the sounddevice package and PortAudio (apt install libportaudio2): {exc}") from None
-    out = wav.GrowingWav(folder / "audio.wav", AUDIO_RATE)
+def _audio_stream(folder: Path, clock, rate: int = AUDIO_RATE, open_stream=None):
+    """An input stream writing audio.wav and audio_clock.csv block by block: sounddevice's, or `open_stream` called
+    as sounddevice.InputStream is (a file-backed source in the tests, capture/file_audio.py)."""
+    if open_stream is None:
+        try:
+            import sounddevice as sd
+        except (ImportError, OSError) as exc:
+            raise RuntimeError(f"host audio needs the sounddevice package and PortAudio (apt install libportaudio2): {exc}") from None
+        open_stream = sd.InputStream
+    out = wav.GrowingWav(folder / "audio.wav", rate)
     stamps = open(folder / "audio_clock.csv", "w", buffering=1, encoding="utf-8")
     stamps.write("sample,time\n")
     state = {"xruns": 0, "first": None}
 
     def callback(indata, frames, time_info, status):
         now = clock()  # capture-clock time as the block is handed over
-        start = now - frames / AUDIO_RATE - stream.latency  # when its first sample hit the ADC
+        start = now - frames / rate - stream.latency  # when its first sample hit the ADC
         if status.input_overflow:
             state["xruns"] += 1
         if state["first"] is None:
@@ -40,7 +43,7 @@ def _audio_stream(folder: Path, clock):
         stamps.write(f"{out.samples},{start:.6f}\n")
         out.append((indata[:, 0] * 32767).astype(np.int16))
 
-    stream = sd.InputStream(samplerate=AUDIO_RATE, channels=1, dtype="float32", callback=callback)
+    stream = open_stream(samplerate=rate, channels=1, dtype="float32", callback=callback)
     return stream, out, stamps, state
 
 

@@ -22,7 +22,8 @@ _TYPES = {  # field -> accepted JSON types (bool is never a number here)
     "capture_start": _NUMBER, "capture_end": _NUMBER, "solver": str, "solver_time_shift_s": _NUMBER, "video": dict, "source": str, "state": str,
     "audio.file": str, "audio.sample_rate": int, "audio.channels": int, "audio.first_sample_time": _NUMBER,
     "audio.xruns": int, "audio.locked": bool, "audio.placement": str, "counts.frames": int, "counts.dropped_frames": int,
-    "counts.audio_xruns": int,
+    "counts.audio_xruns": int, **{f"counts.{k}": (int, type(None)) for k in ("duplicated_packets", "reordered_packets",
+                                                                           "refused_packets", "undecodable_packets")},
 }
 
 
@@ -77,6 +78,12 @@ class Counts:
     frames: int = 0
     dropped_frames: int = 0
     audio_xruns: int = 0
+    # a streamed capture's packets (Live Link Face; written only when counted): the same frame time again, arrived
+    # after a later frame, from a second device (or at another rate) on the port, not a face packet at all
+    duplicated_packets: int | None = None
+    reordered_packets: int | None = None
+    refused_packets: int | None = None
+    undecodable_packets: int | None = None
 
 
 @dataclass
@@ -100,7 +107,7 @@ class Session:
     solver: str = "solver.csv"
     solver_time_shift_s: float = 0.0  # added to the export's times to put them on the capture clock (attach-solver)
     video: dict[str, str] = field(default_factory=dict)  # stream name -> file, empty when no video
-    source: str = "capture"  # capture | replay | simulate | add-take
+    source: str = "capture"  # capture | replay | simulate | add-take | livelink (the app's stream, a2f capture --livelink)
     state: str = "complete"  # recording (a crash left it; `a2f capture --recover`) | complete | recovered
     schema_version: int = SCHEMA_VERSION
 
@@ -109,6 +116,7 @@ class Session:
         doc = asdict(self)
         if not doc["audio"]["placement"]:  # unset: session.json as before the field existed
             del doc["audio"]["placement"]
+        doc["counts"] = {k: v for k, v in doc["counts"].items() if v is not None}  # packet counts: streamed takes only
         return json.dumps(doc, indent=2, sort_keys=False) + "\n"
 
     def write(self, folder: Path) -> Path:

@@ -14,6 +14,7 @@ from capture.session import Session
 
 from . import sync
 from .audio import read_mono, write_pcm16
+from .qa import RIG_SOURCES  # their `frame` is a camera's sequence number: its period is fitted (drift measured)
 from .schema import IMPORTED, aligned_schema, check, fixed_list, matrix, rig_of
 
 AUDIO_CLOCK = "audio_clock.csv"
@@ -43,7 +44,7 @@ class AlignReport:
     video_drift_ppm: float
     clock_source: str
     mouth_channels: list[str]  # the rig's mouth-opening channels the offset check used (none: not checked)
-    session_source: str = ""  # session.json `source`: capture | replay | simulate | add-take
+    session_source: str = ""  # session.json `source`: capture | replay | simulate | add-take | livelink
     audio_clock: bool = False  # an audio clock (audio_clock.csv) was recorded and fitted: drift measured
     placement: str = ""  # how session.json's first-sample time was found, when it says (Live Link timecodes)
 
@@ -121,7 +122,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         offset_s=float(a0 - grid_t[0]), residual_s=est.residual_s, corrected=corrected,
         confidence_r=round(est.peak_r, 4), confidence_z=round(est.z_score, 2), audio_rate_nominal=int(rate),
         audio_rate_fitted=float(rate_true), audio_drift_ppm=round((rate_true / rate - 1) * 1e6, 2),
-        video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source != "add-take" else 0.0,
+        video_drift_ppm=round((1 / (period * sync.FPS) - 1) * 1e6, 2) if session.source in RIG_SOURCES else 0.0,
         clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
         placement=session.audio.placement if source != AUDIO_CLOCK else "",
