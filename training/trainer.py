@@ -30,6 +30,7 @@ class TrainConfig:
     batch_runs: int = 4  # runs per batch; batch_runs x run_length windows (paper: 100)
     run_length: int = 25
     w2: float = 0.1  # weight of the smoothness term
+    w_vel: float = 0.0  # weight of the velocity term (losses.velocity; not in the paper: 0 is its loss)
     patience: int = 20  # epochs without validation improvement before stopping
     seed: int = 0
     threads: int = 2
@@ -205,7 +206,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             if cfg.input_noise > 0:
                 z = z + cfg.input_noise * torch.randn_like(z)
             pred = model(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
-            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2)
+            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2, cfg.w_vel)
             opt.zero_grad()
             loss.backward()
             opt.step()

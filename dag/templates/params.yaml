@@ -64,6 +64,7 @@ tune:                       # per actor, before train: a search scored by cross-
     dropout: {low: 0.0, high: 0.4}
     input_noise: {low: 0.0, high: 0.5}
     attention_std: {choices: [1.0, 4.0]}
+    w_vel: {low: 0.0, high: 4.0}   # the velocity term: on FG's folds 1-4 beat 0 by 1-2.5 points, and damp the motion
 train:
   profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
   # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found
@@ -71,7 +72,7 @@ train:
   models: []
   actors: {}                # per-actor settings over the profile's and over the tune stage's choice, e.g. FG: {lr: 0.001}
   profiles:
-    demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, patience: 4, seed: 0, threads: 1,
+    demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, w_vel: 1.0, patience: 4, seed: 0, threads: 1,
            window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true,
            tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order

@@ -66,3 +66,15 @@ def test_total_loss_adds_the_velocity_term_by_its_weight():
     plain, _, _ = total_loss(pred, target, mask, valid, w2=0.0)
     weighted, _, _ = total_loss(pred, target, mask, valid, w2=0.0, w_vel=2.0)
     assert math.isclose(float(weighted - plain), 2.0 * 0.0025, rel_tol=1e-4)
+
+
+def test_training_with_a_velocity_weight_optimises_the_velocity_term(tiny_shards, tmp_path):
+    from dataset.loader import load_takes
+    from training.trainer import TrainConfig, train
+
+    takes = load_takes(tiny_shards, subsets=["F1"])
+    base = dict(model="bilstm_attn", hidden=8, epochs=2, lr=0.003, threads=1, max_runs_per_epoch=8, window=16)
+    plain = train(TrainConfig(**base), takes, [], tmp_path / "plain", log=lambda _m: None, keep_last=True)
+    moving = train(TrainConfig(**base, w_vel=4.0), takes, [], tmp_path / "vel", log=lambda _m: None, keep_last=True)
+    # best_val is the mean training loss without validation takes: the velocity term adds to it
+    assert moving["weights_sha"] != plain["weights_sha"] and moving["best_val"] > plain["best_val"]
