@@ -1,5 +1,5 @@
-"""Training losses: masked Huber on the targets, a smoothness term between adjacent predicted frames, and a
-velocity term on their frame-to-frame changes."""
+"""Training losses: masked Huber on the targets, a smoothness term between adjacent predicted frames, a velocity
+term on their frame-to-frame changes and a spread term on each channel's standard deviation."""
 
 from __future__ import annotations
 
@@ -43,14 +43,36 @@ def velocity(pred: torch.Tensor, target: torch.Tensor, frame_mask: torch.Tensor)
     return (per * both).sum() / both.sum().clamp_min(1.0)
 
 
+def spread(pred: torch.Tensor, target: torch.Tensor, frame_mask: torch.Tensor) -> torch.Tensor:
+    """Mean over channels of |std(prediction) - std(truth)| across the batch's recorded, valid frames.
+
+    Not in the paper: it makes the face move as much as the actor's at a cost in RMSE, measured on FACEGOOD's folds
+    (README, "Does the face move?"); weight 0 leaves it out. Channels with fewer than two frames in the batch are
+    left out.
+    """
+    m = frame_mask.to(pred.dtype)
+    n = m.sum(dim=(0, 1))
+    used = n > 1
+    n = n.clamp_min(1.0)
+
+    def std(x: torch.Tensor) -> torch.Tensor:
+        mean = (x * m).sum(dim=(0, 1)) / n
+        return (((x - mean) ** 2 * m).sum(dim=(0, 1)) / n + 1e-8).sqrt()
+
+    gap = (std(pred) - std(target)).abs() * used.to(pred.dtype)
+    return gap.sum() / used.sum().clamp_min(1)
+
+
 def total_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, valid: torch.Tensor,
-               w2: float, w_vel: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Huber on valid frames plus w2 x smoothness plus w_vel x velocity, for (runs, frames, channels) tensors;
-    returns (total, target, smooth)."""
+               w2: float, w_vel: float = 0.0, w_spread: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Huber on valid frames plus w2 x smoothness, w_vel x velocity and w_spread x spread, for (runs, frames,
+    channels) tensors; returns (total, target, smooth)."""
     frame_mask = mask & valid[..., None]
     target_term = masked_huber(pred, target, frame_mask)
     smooth_term = smoothness(pred, mask) if pred.shape[1] > 1 else pred.new_zeros(())
     total = target_term + w2 * smooth_term
     if w_vel and pred.shape[1] > 1:
         total = total + w_vel * velocity(pred, target, frame_mask)
+    if w_spread:
+        total = total + w_spread * spread(pred, target, frame_mask)
     return total, target_term, smooth_term

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 # TrainConfig fields a search may set; the item's name fixes model and hidden, the profile the rest
-SEARCHABLE = {"lr": float, "w2": float, "w_vel": float, "dropout": float, "input_noise": float, "active_std": float,
+SEARCHABLE = {"lr": float, "w2": float, "w_vel": float, "w_spread": float, "dropout": float, "input_noise": float, "active_std": float,
               "attention_std": float, "window": int, "epochs": int, "batch_runs": int, "run_length": int,
               "output_init": str}
 

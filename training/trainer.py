@@ -31,6 +31,7 @@ class TrainConfig:
     run_length: int = 25
     w2: float = 0.1  # weight of the smoothness term
     w_vel: float = 0.0  # weight of the velocity term (losses.velocity; not in the paper: 0 is its loss)
+    w_spread: float = 0.0  # weight of the spread term (losses.spread: a face that moves more, at a cost in RMSE)
     patience: int = 20  # epochs without validation improvement before stopping
     seed: int = 0
     threads: int = 2
@@ -206,7 +207,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             if cfg.input_noise > 0:
                 z = z + cfg.input_noise * torch.randn_like(z)
             pred = model(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
-            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2, cfg.w_vel)
+            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2, cfg.w_vel, cfg.w_spread)
             opt.zero_grad()
             loss.backward()
             opt.step()

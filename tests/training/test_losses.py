@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from training.losses import masked_huber, smoothness, total_loss, velocity
+from training.losses import masked_huber, smoothness, spread, total_loss, velocity
 
 
 def test_huber_is_quadratic_below_delta_and_linear_above():
@@ -78,3 +78,13 @@ def test_training_with_a_velocity_weight_optimises_the_velocity_term(tiny_shards
     moving = train(TrainConfig(**base, w_vel=4.0), takes, [], tmp_path / "vel", log=lambda _m: None, keep_last=True)
     # best_val is the mean training loss without validation takes: the velocity term adds to it
     assert moving["weights_sha"] != plain["weights_sha"] and moving["best_val"] > plain["best_val"]
+
+
+def test_spread_is_the_gap_between_each_channels_std_and_the_truths():
+    # channel 0: truth 0, 1, 0, 1 (std 0.5), prediction constant (std 0): gap 0.5; channel 1 equal: gap 0
+    target = torch.tensor([[[0.0, 0.2], [1.0, 0.4], [0.0, 0.2], [1.0, 0.4]]])
+    pred = torch.stack([torch.full((1, 4), 0.5), target[..., 1] + 0.3], dim=-1)
+    mask = torch.ones(1, 4, 2, dtype=torch.bool)
+    assert math.isclose(float(spread(pred, target, mask)), 0.25, rel_tol=1e-3)  # mean of 0.5 and 0
+    mask[..., 1] = False  # an unrecorded channel is left out, not counted as a zero gap
+    assert math.isclose(float(spread(pred, target, mask)), 0.5, rel_tol=1e-3)
