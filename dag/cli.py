@@ -334,14 +334,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_plugin("training.cli", "cmd_train"))
 
     p = sub.add_parser("infer", help="animate from audio alone with a trained checkpoint")
-    p.add_argument("audio", metavar="AUDIO", help="a WAV file of speech")
+    p.add_argument("audio", metavar="AUDIO", nargs="?", help="a WAV file of speech (none with --mic)")
     p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained model (models/ACTOR/MODEL/best.pt)")
-    p.add_argument("-o", required=True, metavar="OUT", help="the animation file to write")
+    p.add_argument("-o", metavar="OUT", help="the animation file to write (optional with --livelink-udp)")
     p.add_argument("--format", choices=["faceshift", "livelink", "csv", "json"], default="faceshift",
                    help="faceshift: Faceshift-style CSV with the rig's names (0-100); livelink: Live Link Face CSV (ARKit rigs); "
                         "csv: the rig's names as header, its own scale; json")
     p.add_argument("--stream", action="store_true", help="chunks in, frames out, as live audio would arrive")
-    p.add_argument("--chunk-ms", type=float, default=100.0, help="--stream: audio per chunk")
+    p.add_argument("--chunk-ms", type=float, help="--stream: audio per chunk (default 100; 10 with --livelink-udp)")
+    p.add_argument("--livelink-udp", metavar="HOST:PORT", help="--stream: send the frames live to Unreal's Live Link "
+                   "plugin (Live Link Face packets, 60 FPS, paced by the audio clock; ARKit rigs)")
+    p.add_argument("--subject", default="a2f", help="--livelink-udp: the subject name Unreal lists (default a2f)")
+    p.add_argument("--mic", action="store_true", help="--livelink-udp: the microphone instead of AUDIO (Ctrl-C stops)")
     p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="bf16: the network under bfloat16 autocast (about 1.6x faster on CPUs with AMX or AVX-512 "
                         "BF16; RMSE within 1e-5 on held-out takes, bench/inference.py; a CPU without AVX-512 runs fp32, saying so)")

@@ -157,8 +157,9 @@ class Streamer:
         """Frames of audio needed after a frame before it can be emitted."""
         return self.future
 
-    def push(self, chunk: np.ndarray, final: bool = False) -> np.ndarray:
-        """Add audio; returns the frames (n, channels) that became complete."""
+    def push(self, chunk: np.ndarray, final: bool = False, limit: int | None = None) -> np.ndarray:
+        """Add audio; returns the frames (n, channels) that became complete (at most `limit`: the rest come with the
+        next push, which may be empty)."""
         t0 = time.perf_counter()
         self.audio = np.concatenate([self.audio, np.asarray(chunk, np.float32)])
         end = self.s0 + len(self.audio)  # absolute samples received
@@ -167,6 +168,7 @@ class Streamer:
         self._add_features(total)
         ready = self.f0 + len(self.feats)
         last = ready if final else ready - self.ahead
+        last = last if limit is None else min(last, self.emitted + limit)
         if last <= self.emitted:
             return np.zeros((0, self.a.rig.width), np.float32)
         out = self._frames(self.emitted, last, total)
@@ -253,23 +255,38 @@ LIVELINK_ANGLES = ["HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePit
                    "RightEyePitch", "RightEyeRoll"]
 
 
-def write_livelink(path: Path, values: np.ndarray, rig: Rig, fps_in: float = 30.0, fps_out: float = 60.0) -> None:
-    """Live Link Face CSV in the app's own column order: Timecode, BlendshapeCount, the 52 ARKit names (0-1), 9 angles, 60 FPS.
+def livelink_rows(values: np.ndarray, rig: Rig, start: int = 0, fps_in: float = 30.0,
+                  fps_out: float = 60.0) -> tuple[np.ndarray, np.ndarray]:
+    """The output frame numbers and their rows on ARKit's 52 (0-1, the app's order) for `fps_in` frames (n, rig.width;
+    0-100) whose first is frame `start`: every output frame from the first input frame's time to the last's.
 
-    Channels of `rig` are placed by name (or alias) onto ARKit's 52; those it lacks are written as 0.
+    Channels of `rig` are placed by name (or alias) onto ARKit's 52, linearly interpolated; those it lacks are 0.
     """
     arkit = builtin("arkit52")
     pairs = mapping(rig, arkit)
     if not pairs:
         raise ValueError(f"rig {rig.name} shares no channel with ARKit's 52: use --format csv or json")
-    t_in = np.arange(len(values)) / fps_in
-    t_out = np.arange(0, t_in[-1] + 1e-9, 1 / fps_out) if len(values) else np.zeros(0)
+    if not len(values):
+        return np.zeros(0, np.int64), np.zeros((0, arkit.width))
+    t_in = (start + np.arange(len(values))) / fps_in
+    frames = np.arange(int(np.ceil(t_in[0] * fps_out - 1e-6)), int(np.floor(t_in[-1] * fps_out + 1e-6)) + 1)
+    t_out = frames / fps_out
     up = np.zeros((len(t_out), arkit.width))
     for i, j in pairs:
         up[:, j] = np.interp(t_out, t_in, values[:, i]) / 100
+    return frames, up
+
+
+def write_livelink(path: Path, values: np.ndarray, rig: Rig, fps_in: float = 30.0, fps_out: float = 60.0) -> None:
+    """Live Link Face CSV in the app's own column order: Timecode, BlendshapeCount, the 52 ARKit names (0-1), 9 angles, 60 FPS.
+
+    Channels of `rig` are placed by name (or alias) onto ARKit's 52 (`livelink_rows`); those it lacks are written as 0.
+    """
+    arkit = builtin("arkit52")
+    frames, up = livelink_rows(values, rig, 0, fps_in, fps_out)
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
         fh.write(",".join(["Timecode", "BlendshapeCount", *arkit.channels, *LIVELINK_ANGLES]) + "\n")
-        for i, t in enumerate(t_out):
+        for i, t in enumerate(frames / fps_out):
             h, rem = divmod(t, 3600)
             m, s = divmod(rem, 60)
             sec = int(s)
@@ -289,31 +306,46 @@ WRITERS = {"faceshift": write_faceshift, "livelink": write_livelink, "csv": writ
 
 
 def cmd_infer(args) -> int:
-    """`a2f infer AUDIO --checkpoint CKPT -o OUT [--format faceshift|livelink|json] [--stream]`."""
+    """`a2f infer AUDIO --checkpoint CKPT -o OUT [--format faceshift|livelink|json] [--stream]`; with
+    `--stream --livelink-udp HOST:PORT [--subject NAME] [--mic]` the frames go live to Unreal (livelink_stream.py)."""
     from dag import durable
     from dag.errors import UserError, printable
     from dataset.audio import AudioError
 
     from .checkpoint import CheckpointError
 
+    live = args.livelink_udp
+    if live and not args.stream:
+        raise UserError("--livelink-udp streams: add --stream", code=2)
+    if args.mic != (args.audio is None) or (args.mic and not live):
+        raise UserError("give AUDIO, or --mic with --livelink-udp (not both)", code=2)
+    if not args.o and not live:
+        raise UserError("-o OUT: the animation file to write is required (optional only with --livelink-udp)", code=2)
     try:
         animator = Animator.load(Path(args.checkpoint))
         note = animator.use_precision(args.precision)
         if note:
             print(f"a2f infer: {note}", file=sys.stderr)
-        audio = load_audio_44k(Path(args.audio))
+        audio = None if args.mic else load_audio_44k(Path(args.audio))
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None
     t0 = time.perf_counter()
-    if args.stream:
+    if live:
+        from .livelink_stream import cmd_livelink
+
+        values = cmd_livelink(args, animator, audio)
+        if not args.o:
+            return 0
+    elif args.stream:
         try:
             s = Streamer(animator)
         except ValueError as exc:
             raise UserError(str(exc), code=2) from None
-        chunk = int(args.chunk_ms / 1000 * SAMPLE_RATE)
+        chunk_ms = args.chunk_ms or 100.0
+        chunk = int(chunk_ms / 1000 * SAMPLE_RATE)
         parts = [s.push(audio[i:i + chunk], final=i + chunk >= len(audio)) for i in range(0, len(audio), chunk)]
         values = np.concatenate([p for p in parts if len(p)]) if parts else np.zeros((0, animator.rig.width))
-        print(f"streamed {len(values)} frames in {args.chunk_ms:.0f} ms chunks; lookahead {s.lookahead_frames} frames "
+        print(f"streamed {len(values)} frames in {chunk_ms:.0f} ms chunks; lookahead {s.lookahead_frames} frames "
               f"({s.lookahead_frames / 30:.3f} s); compute {1000 * float(np.mean(s.compute_s)):.3f} ms per frame")
     else:
         values = infer_offline(animator, audio)
