@@ -69,3 +69,13 @@ def test_every_howto_command_parses():
         except SystemExit:
             bad.append(f"{page}: a2f {shlex.join(argv)}")
     assert bad == []
+
+
+def test_readme_links_into_every_section_of_the_site():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    targets = re.findall(r"\]\((docs/[^)#\s]+|CHANGELOG\.md)(?:#[^)]*)?\)", readme)
+    missing = [t for t in targets if not (ROOT / t).is_file()]
+    assert missing == []
+    sections = {t.split("/")[1] for t in targets if t.count("/") >= 2}
+    assert sections == {"tutorial", "howto", "concepts", "reference"}
+    assert "docs/benchmarks.md" in targets and len(readme.splitlines()) < 150
