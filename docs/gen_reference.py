@@ -34,6 +34,14 @@ def cell(value: object) -> str:
     return md(" ".join(str(value).split()))
 
 
+def prose(value: object) -> str:
+    """A comment from the code as a table cell: escaped, its `backticked` spans kept as code."""
+    parts = " ".join(str(value).split()).split("`")
+    if len(parts) % 2 == 0:  # an unpaired backtick: all of it as text
+        return cell(value)
+    return "".join(md(p) if i % 2 == 0 else f"`{p}`" for i, p in enumerate(parts))
+
+
 def code(value: object) -> str:
     """Inline code for a table cell (backticks and pipes kept out of the markup)."""
     text = " ".join(str(value).split())  # Python-Markdown tables keep a pipe inside backticks
@@ -145,7 +153,7 @@ def dataclass_rows(cls: type, fallback: dict[str, str] | None = None) -> list[st
         else:
             default = "(required)"
         type_name = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
-        meaning = cell(comments.get(lines_of.get(f.name, 0), "")) or (fallback or {}).get(f.name, "")
+        meaning = prose(comments.get(lines_of.get(f.name, 0), "")) or (fallback or {}).get(f.name, "")
         rows.append(f"| {code(f.name)} | {code(type_name)} | {default} | {meaning} |")
     return ["| field | type | default | meaning |", "|---|---|---|---|", *rows]
 
@@ -196,7 +204,7 @@ def yaml_key_rows(path: Path, skip: tuple[str, ...] = ()) -> list[str]:
             continue
         shown = "(mapping)" if isinstance(value, dict) and value and not rest.strip() else code(_flow(value))
         rows.append([code(dotted), shown, meaning])
-    return ["| key | default | meaning |", "|---|---|---|", *[f"| {k} | {v} | {cell(c)} |" for k, v, c in rows]]
+    return ["| key | default | meaning |", "|---|---|---|", *[f"| {k} | {v} | {prose(c)} |" for k, v, c in rows]]
 
 
 def yaml_notes(path: Path) -> list[str]:
