@@ -156,33 +156,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} -h)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
-    parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.",
-                     formatter_class=argparse.RawDescriptionHelpFormatter,
-                     epilog="exit codes: 0 done; 1 a stage failed; 2 bad input or usage (nothing ran); 3 the workspace is "
-                            "held by another run;\n  130 interrupted (previous outputs kept)\n"
-                            "example:\n  a2f init studio && a2f -C studio run -j 2 && a2f -C studio takes")
-    parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
-    parser.add_argument("--version", action=_Version)
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def _run_flags(p: argparse.ArgumentParser) -> None:
+    """The flags `run` and `status` share: targets and how far from them."""
+    p.add_argument("targets", nargs="*", metavar="TARGET", help="stage or stage@item (default: all)")
+    p.add_argument("--single", action="store_true", help="only the targets, not what they need")
+    p.add_argument("--downstream", action="store_true", help="the targets and everything after them")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param (recorded in the lock)")
+    p.add_argument("--prune", action="store_true",
+                   help="delete outputs of items no longer in the pipeline even under --set (status: say what that deletes)")
 
+
+def _add_pipeline_parsers(sub) -> None:
+    """init, run, status, dag, params: the workspace and its pipeline."""
     p = sub.add_parser("init", help="write a new workspace")
     p.add_argument("dir", help="the workspace folder to write (created if missing)")
     p.add_argument("--force", action="store_true", help="overwrite an existing pipelines.yaml")
     p.add_argument("--no-simulator", action="store_true", help="no simulated capture: bring your own takes (add-take)")
     p.set_defaults(func=cmd_init)
 
-    def run_flags(p: argparse.ArgumentParser) -> None:
-        p.add_argument("targets", nargs="*", metavar="TARGET", help="stage or stage@item (default: all)")
-        p.add_argument("--single", action="store_true", help="only the targets, not what they need")
-        p.add_argument("--downstream", action="store_true", help="the targets and everything after them")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param (recorded in the lock)")
-        p.add_argument("--prune", action="store_true",
-                       help="delete outputs of items no longer in the pipeline even under --set (status: say what that deletes)")
-
     p = sub.add_parser("run", help="run stale stages")
-    run_flags(p)
+    _run_flags(p)
     p.add_argument("-f", "--force", action="store_true", help="rerun even if up to date")
     p.add_argument("-n", "--dry-run", action="store_true", help="say what would run")
     p.add_argument("-k", "--keep-going", action="store_true", help="after a failure, go on with what does not need it")
@@ -194,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("status", help="what is stale and why")
-    run_flags(p)
+    _run_flags(p)
     p.set_defaults(func=cmd_status)
 
     p = sub.add_parser("dag", help="print the stage graph")
@@ -208,6 +201,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a param, as run --set does")
     p.set_defaults(func=cmd_params)
 
+
+def _add_capture_parsers(sub) -> None:
+    """simulate, capture: sessions from the synthetic performer, a camera or the Live Link Face app."""
     p = sub.add_parser("simulate", help="synthetic performer: write simulated session folders")
     p.add_argument("out", help="folder to write SUBSET/sim-NNN session folders into (e.g. WORKSPACE/raw)")
     p.add_argument("--subsets", default="F1,F2,F3,F4,M1,M2", help="comma-separated subsets to simulate")
@@ -236,6 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--face-region", choices=["full", "lower", "upper"], help="which channels the solver will record")
     p.set_defaults(func=_plugin("capture.cli", "cmd_capture"))
 
+
+def _add_take_parsers(sub) -> None:
+    """add-take, add-takes: external exports as takes."""
     p = sub.add_parser("add-take", help="add an external export (Live Link Face, Faceshift, names + matrix...) with its audio as a take")
     p.add_argument("--solver", metavar="FILE", help="CSV (Faceshift-style, Live Link Face, or rig names as header), .npy or .npz")
     p.add_argument("--audio", metavar="FILE.wav", help="the take's audio (any rate; resampled to 44.1 kHz by align)")
@@ -251,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", choices=["train", "validation", "test"], help="pin the take's split (default: drawn once, then kept)")
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
-    p.set_defaults(func=_plugin("dataset.addtake", "cmd_add_take"))
+    p.set_defaults(func=_plugin("dataset.addtake_cmd", "cmd_add_take"))
 
     p = sub.add_parser("add-takes", help="add every Live Link Face take folder and LiveLinkFace_*.zip under a folder")
     p.add_argument("dir", metavar="DIR", help="a day's export from the Live Link Face app")
@@ -260,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", choices=["train", "validation", "test"], help="pin every take's split")
     p.set_defaults(func=_plugin("dataset.livelink_take", "cmd_add_takes"))
 
+
+def _add_record_parsers(sub) -> None:
+    """metrics, takes, show, qa, push: what the records say, QA decisions, publishing."""
     p = sub.add_parser("metrics", help="held-out RMSE per model and set; diff against another run or git revision",
                        description="a2f metrics show [RUN]  |  a2f metrics diff OLD [NEW]: RUN, OLD and NEW are run folders "
                                    "(a workspace, or a folder holding rmse.json) or git revisions of the workspace "
@@ -306,6 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", choices=["shards", "models"], help="push only these")
     p.set_defaults(func=_plugin("dataset.remote", "cmd_push"))
 
+
+def _add_attach_parser(sub) -> None:
+    """attach-solver: a face solver's export onto a captured take."""
     p = sub.add_parser("attach-solver", help="attach a face solver's export to a captured take (live or replayed)")
     p.add_argument("take", metavar="TAKE_DIR", help="the take folder (e.g. raw/M2/t1)")
     p.add_argument("file", metavar="FILE", help="the export: Faceshift-style or Live Link CSV, .npy or .npz")
@@ -319,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replace", action="store_true", help="swap an export the take already has")
     p.set_defaults(func=_plugin("dataset.attach", "cmd_attach_solver"))
 
+
+def _add_model_parsers(sub) -> None:
+    """train, infer, export: the networks; preview: a take as video."""
     p = sub.add_parser("train", help="train one network on the workspace's shards (resumable)")
     p.add_argument("--model", choices=["bilstm_attn", "lstm"], default="bilstm_attn", help="network kind (default: the paper's)")
     p.add_argument("--hidden", type=int, default=256, help="LSTM width per direction (the paper: 128, 256, 512)")
@@ -349,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="bf16: the network under bfloat16 autocast (about 1.6x faster on CPUs with AMX or AVX-512 "
                         "BF16; RMSE within 1e-5 on held-out takes, bench/inference.py; a CPU without AVX-512 runs fp32, saying so)")
-    p.set_defaults(func=_plugin("training.infer", "cmd_infer"))
+    p.set_defaults(func=_plugin("training.infer_cmd", "cmd_infer"))
 
     p = sub.add_parser("export", help="export a bilstm_attn checkpoint to ONNX (checked with onnxruntime)")
     p.add_argument("--checkpoint", required=True, metavar="CKPT", help="a trained bilstm_attn checkpoint")
@@ -360,6 +368,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("take", metavar="TAKE_DIR", help="a session folder (raw/SUBSET/TAKE) or an aligned take")
     p.add_argument("-o", required=True, metavar="OUT.mp4", help="the video to write")
     p.set_defaults(func=_plugin("capture.cli", "cmd_preview"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = _Parser(prog="a2f", description="Facial-capture sessions to speech-driven face animation.",
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog="exit codes: 0 done; 1 a stage failed; 2 bad input or usage (nothing ran); 3 the workspace is "
+                            "held by another run;\n  130 interrupted (previous outputs kept)\n"
+                            "example:\n  a2f init studio && a2f -C studio run -j 2 && a2f -C studio takes")
+    parser.add_argument("-C", metavar="WORKSPACE", default=".", help="workspace folder (default: current folder)")
+    parser.add_argument("--version", action=_Version)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (_add_pipeline_parsers, _add_capture_parsers, _add_take_parsers, _add_record_parsers, _add_attach_parser,
+                _add_model_parsers):
+        add(sub)
     _examples(sub)
     return parser
 

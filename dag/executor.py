@@ -1,4 +1,4 @@
-"""Where tasks run: a small interface, and local worker processes behind it (a Ray backend fits here)."""
+"""Tasks in local worker processes (the default executor; dag/ray_executor.py is the other, dag/executors.py chooses)."""
 
 from __future__ import annotations
 
@@ -6,34 +6,11 @@ import multiprocessing as mp
 import os
 import queue as queuelib
 import threading
-from abc import ABC, abstractmethod
 from concurrent.futures import Future
 from multiprocessing.connection import wait
-from typing import Any, Callable
 
+from .executor_base import THREADS, Executor, ProgressFn
 from .worker import Outcome, Task, serve
-
-ProgressFn = Callable[[str, dict[str, Any]], None]
-# one thread per worker in BLAS and OpenMP: threaded reductions sum in an order that depends on the thread count,
-# so results would differ with -j and the machine's cores; a stage that wants threads asks for them (train.threads)
-THREADS = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-                                  "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")}
-
-
-class Executor(ABC):
-    """Runs tasks and reports progress events; the runner never sees processes."""
-
-    def capacity(self) -> float:
-        """CPUs the runner may keep busy at once."""
-        return float(getattr(self, "jobs", 1))
-
-    @abstractmethod
-    def submit(self, task: Task) -> Future:
-        """Start a task; the future resolves to an Outcome (never raises for task failures)."""
-
-    @abstractmethod
-    def shutdown(self, cancel: bool = False) -> None:
-        """Stop: wait for running tasks, or kill them at once when `cancel`."""
 
 
 class _Slot:
@@ -151,31 +128,3 @@ class LocalExecutor(Executor):
         self._slots = []
         self._stop.set()
         self._listener.join(timeout=1)
-
-
-KINDS = ("local", "ray")
-
-
-def choose(opts, params: dict[str, Any]) -> tuple[str, str | None]:
-    """The executor kind and Ray address: the run's flags, else A2F_EXECUTOR / A2F_RAY_ADDRESS, else params.yaml's
-    `executor: {kind, address}`, else local."""
-    from .errors import SpecError
-
-    block = params.get("executor") or {}
-    if not isinstance(block, dict):
-        raise SpecError("params.yaml: executor: expected a mapping like {kind: ray, address: auto}")
-    kind = opts.executor or os.environ.get("A2F_EXECUTOR") or block.get("kind") or "local"
-    if kind not in KINDS:
-        raise SpecError(f"executor {kind!r}: one of {', '.join(KINDS)} (--executor, A2F_EXECUTOR, params.yaml executor.kind)")
-    address = opts.address or os.environ.get("A2F_RAY_ADDRESS") or block.get("address")
-    return kind, (str(address) if address else None)
-
-
-def make_executor(opts, params: dict[str, Any], on_progress: ProgressFn, say: Callable[[str], None]) -> Executor:
-    """The executor a run asked for (Ray is imported only when chosen)."""
-    kind, address = choose(opts, params)
-    if kind == "ray":
-        from .ray_executor import RayExecutor
-
-        return RayExecutor(address, opts.jobs or None, on_progress, say)
-    return LocalExecutor(max(1, opts.jobs or 1), on_progress)

@@ -19,7 +19,7 @@ import time
 from concurrent.futures import Future
 from typing import Any, Callable
 
-from .executor import THREADS, Executor, ProgressFn
+from .executor_base import THREADS, Executor, ProgressFn
 from .worker import Outcome, Task
 
 RETRIES = 3

@@ -264,7 +264,7 @@ class Run:
 
     def _executor(self):
         if self.executor is None:
-            from .executor import make_executor
+            from .executors import make_executor
 
             self.executor = make_executor(self.opts, self.pipeline.params, self._progress, self.console.info)
         return self.executor

@@ -78,3 +78,8 @@ def train_items(params: dict[str, Any], root: Path) -> list[str]:
             if name not in out:
                 out.append(name)
     return out
+
+
+def take_cache(workspace: Path) -> Path:
+    """Where a workspace keeps its takes uncompressed for memory-mapping (a cache: deleting it costs one reload)."""
+    return workspace / ".a2f" / "cache" / "takes"

@@ -13,7 +13,7 @@ import numpy as np
 
 from dag.escape import video_text
 
-from .evaluate import label
+from .tables import label
 
 BARS = 8  # channels shown: those whose truth moves most on the take
 W, H = 960, 360

@@ -9,7 +9,7 @@ import numpy as np
 from dag.escape import file_part, md, plain_figure, plot_text, video_text
 from dataset.loader import TakeArrays
 
-from .evaluate import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
+from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
 PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen

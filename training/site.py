@@ -9,7 +9,7 @@ from typing import Any
 
 from dag.escape import html_text as _e  # every user string on the page goes through it
 
-from .evaluate import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
+from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
 
 FPS = 30.0
 STYLE = """

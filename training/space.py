@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 # TrainConfig fields a search may set; the item's name fixes model and hidden, the profile the rest
@@ -82,3 +82,13 @@ def parse_space(raw: Any) -> list[Dimension]:
     if not isinstance(raw, dict):
         raise ValueError("params.yaml: tune.space: expected a mapping of settings to ranges")
     return [_dimension(str(name), raw[name]) for name in sorted(raw, key=str)]
+
+
+def profile_point(kind: str, hidden: int, base: dict[str, Any], dims: list[Dimension]) -> dict[str, Any] | None:
+    """The profile's own value of every searched setting (TrainConfig's where it sets none); None when one lies
+    outside its dimension, so that the profile cannot be trial 0."""
+    from .trainer import config
+
+    own = asdict(config(kind, hidden, base))
+    point = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
+    return point if len(point) == len(dims) else None

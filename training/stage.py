@@ -12,7 +12,7 @@ import numpy as np
 
 from dataset.loader import TakeArrays, load_takes, read_manifest, shards_key
 
-from .items import parse_item, profile
+from .items import parse_item, profile, take_cache
 from .trainer import TrainConfig, config, mean_pose, train
 
 __all__ = ["actor_subsets", "fit_item", "parse_item", "profile", "run"]
@@ -36,11 +36,6 @@ def _claim(work: Path, key: str, log) -> None:
         shutil.rmtree(work)
     work.mkdir(parents=True, exist_ok=True)
     marker.write_text(key + "\n", encoding="utf-8")
-
-
-def take_cache(workspace: Path) -> Path:
-    """Where a workspace keeps its takes uncompressed for memory-mapping (a cache: deleting it costs one reload)."""
-    return workspace / ".a2f" / "cache" / "takes"
 
 
 def _splits(shards: Path, actor: str) -> tuple[list[TakeArrays], list[TakeArrays], dict]:

@@ -137,19 +137,30 @@ def device_for(rank: int) -> torch.device:
     return torch.device("cpu")
 
 
-def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
-          progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
-          stop_after_epochs: int | None = None, meta: dict | None = None, keep_last: bool = False) -> dict:
-    """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
+@dataclass
+class _Run:
+    """A run's moving parts: the network (and its DDP wrapper), optimiser, batches, feature statistics and state."""
 
-    `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
-    resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
-    the feature params of the shards) is stored in every checkpoint, for inference and export. With
-    `keep_last` (a refit: no validation takes), best.pt is the last epoch's model. The network reads what its kind
-    reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
-    """
-    train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
-    cfg = replace(cfg, window=window(cfg.model, cfg.window))
+    cfg: TrainConfig
+    net: torch.nn.Module
+    model: torch.nn.Module  # `net`, or its DistributedDataParallel wrapper
+    opt: torch.optim.Optimizer
+    runs: ContiguousRuns
+    loader: torch.utils.data.DataLoader
+    device: torch.device
+    mean: torch.Tensor  # feature statistics on the CPU (stored in checkpoints) and on the device (used)
+    std: torch.Tensor
+    mean_d: torch.Tensor
+    std_d: torch.Tensor
+    learnt_d: torch.Tensor  # channels that carry a loss
+    recorded: np.ndarray
+    rank: int
+    world: int
+    state: dict  # epoch, best_val, best_epoch, history: what a checkpoint resumes
+
+
+def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Callable[[str], None]) -> _Run:
+    """Seed, build the network and optimiser, and resume them from `last` when it exists."""
     rank, world = _dist()
     device = device_for(rank)
     torch.manual_seed(cfg.seed)
@@ -163,7 +174,6 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     pose, fixed = target_prior(train_takes, cfg.active_std)
     net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
-    last = out / "last.pt"
     saved = ckpt.load(last) if last.is_file() else None
     if saved is not None:
         if saved["config"] != asdict(cfg):
@@ -179,12 +189,82 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     model = net
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    mean_d, std_d = mean.to(device), std.to(device)
-    learnt_d = (~net.fixed).to(device)  # fixed channels carry no loss
     runs = ContiguousRuns(train_takes, run_length=cfg.run_length, window=cfg.window, seed=cfg.seed)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
     recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
+    return _Run(cfg, net, model, opt, runs, loader, device, mean, std, mean.to(device), std.to(device),
+                (~net.fixed).to(device), recorded, rank, world, state)  # fixed channels carry no loss
+
+
+def _run_epoch(run: _Run, epoch: int, progress: Callable[[dict], None] | None) -> tuple[list[float], int, float, int]:
+    """One pass over the epoch's batches: the losses, the windows seen, the start time and the steps of an epoch."""
+    cfg = run.cfg
+    run.runs.set_epoch(epoch)
+    losses = []
+    n_windows = 0
+    t0 = time.monotonic()
+    total_steps = (len(run.runs.runs()) // run.world + cfg.batch_runs - 1) // cfg.batch_runs
+    for step, (x, y, m, v) in enumerate(run.loader):
+        if cfg.max_runs_per_epoch and step * cfg.batch_runs >= cfg.max_runs_per_epoch:
+            break
+        b, r = x.shape[:2]
+        x, y, m, v = x.to(run.device), y.to(run.device), m.to(run.device), v.to(run.device)
+        z = (x - run.mean_d) / run.std_d
+        if cfg.input_noise > 0:
+            z = z + cfg.input_noise * torch.randn_like(z)
+        pred = run.model(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
+        loss, _, _ = total_loss(pred, y, m & run.learnt_d, v, cfg.w2, cfg.w_vel, cfg.w_spread)
+        run.opt.zero_grad()
+        loss.backward()
+        run.opt.step()
+        losses.append(float(loss.detach()))
+        n_windows += b * r
+        if progress and step % 10 == 0:
+            rate = n_windows / max(time.monotonic() - t0, 1e-9)
+            left = (cfg.epochs - epoch - 1) * total_steps + (total_steps - step - 1)
+            progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": step + 1, "steps": total_steps,
+                      "loss": losses[-1], "windows_per_s": rate,
+                      "eta_s": left * cfg.batch_runs * cfg.run_length / max(rate, 1e-9)})
+    return losses, n_windows, t0, total_steps
+
+
+def _save_epoch(run: _Run, epoch: int, losses: list[float], val: float, has_val: bool, keep_last: bool,
+                out: Path, meta: dict | None) -> bool:
+    """Record the epoch in the state and in last.pt (and best.pt when it improved); whether it improved."""
+    state = run.state
+    state["history"]["train"].append(float(np.mean(losses)) if losses else float("nan"))
+    state["history"]["val"].append(float(val) if has_val else float("nan"))  # no validation: no curve
+    state["epoch"] = epoch + 1
+    improved = keep_last or val < state["best_val"]
+    if improved:
+        state["best_val"], state["best_epoch"] = float(val), epoch + 1
+    cpu_state = {k: v.detach().cpu() for k, v in run.net.state_dict().items()}
+    record = {"config": asdict(run.cfg), "kind": run.cfg.model, "model": cpu_state, "optimizer": run.opt.state_dict(),
+              "rng": torch.get_rng_state(), "feat_mean": run.mean, "feat_std": run.std,
+              "recorded": torch.from_numpy(run.recorded), **_with_window(meta, run.cfg.window), **state}
+    if run.rank == 0:
+        ckpt.save(out / "last.pt", record)
+        if improved:
+            ckpt.save(out / "best.pt", record)
+    return improved
+
+
+def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
+          progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
+          stop_after_epochs: int | None = None, meta: dict | None = None, keep_last: bool = False) -> dict:
+    """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
+
+    `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
+    resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
+    the feature params of the shards) is stored in every checkpoint, for inference and export. With
+    `keep_last` (a refit: no validation takes), best.pt is the last epoch's model. The network reads what its kind
+    reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
+    """
+    train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
+    cfg = replace(cfg, window=window(cfg.model, cfg.window))
+    run = _setup(cfg, train_takes, out / "last.pt", log)
+    state = run.state
     t_start = time.monotonic()
     epochs_run = 0
     if not val_takes and not keep_last:
@@ -193,52 +273,16 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
         if state["epoch"] - max(state["best_epoch"], 0) >= cfg.patience:  # a resumed run that had stopped early
             break
         epoch = state["epoch"]
-        runs.set_epoch(epoch)
-        losses = []
-        n_windows = 0
-        t0 = time.monotonic()
-        total_steps = (len(runs.runs()) // world + cfg.batch_runs - 1) // cfg.batch_runs
-        for step, (x, y, m, v) in enumerate(loader):
-            if cfg.max_runs_per_epoch and step * cfg.batch_runs >= cfg.max_runs_per_epoch:
-                break
-            b, r = x.shape[:2]
-            x, y, m, v = x.to(device), y.to(device), m.to(device), v.to(device)
-            z = (x - mean_d) / std_d
-            if cfg.input_noise > 0:
-                z = z + cfg.input_noise * torch.randn_like(z)
-            pred = model(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
-            loss, _, _ = total_loss(pred, y, m & learnt_d, v, cfg.w2, cfg.w_vel, cfg.w_spread)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            losses.append(float(loss.detach()))
-            n_windows += b * r
-            if progress and step % 10 == 0:
-                rate = n_windows / max(time.monotonic() - t0, 1e-9)
-                left = (cfg.epochs - epoch - 1) * total_steps + (total_steps - step - 1)
-                progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": step + 1, "steps": total_steps,
-                          "loss": losses[-1], "windows_per_s": rate,
-                          "eta_s": left * cfg.batch_runs * cfg.run_length / max(rate, 1e-9)})
-        val = rmse(predict_takes(net, val_takes, mean_d, std_d, window=cfg.window), val_takes) if val_takes else float(np.mean(losses))
-        state["history"]["train"].append(float(np.mean(losses)) if losses else float("nan"))
-        state["history"]["val"].append(float(val) if val_takes else float("nan"))  # no validation: no curve
-        state["epoch"] = epoch + 1
-        improved = keep_last or val < state["best_val"]
-        if improved:
-            state["best_val"], state["best_epoch"] = float(val), epoch + 1
-        cpu_state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
-        record = {"config": asdict(cfg), "kind": cfg.model, "model": cpu_state, "optimizer": opt.state_dict(),
-                  "rng": torch.get_rng_state(), "feat_mean": mean, "feat_std": std,
-                  "recorded": torch.from_numpy(recorded), **_with_window(meta, cfg.window), **state}
-        if rank == 0:
-            ckpt.save(last, record)
-            if improved:
-                ckpt.save(out / "best.pt", record)
+        losses, n_windows, t0, total_steps = _run_epoch(run, epoch, progress)
+        val = (rmse(predict_takes(run.net, val_takes, run.mean_d, run.std_d, window=cfg.window), val_takes)
+               if val_takes else float(np.mean(losses)))
+        improved = _save_epoch(run, epoch, losses, val, bool(val_takes), keep_last, out, meta)
         rate = n_windows / max(time.monotonic() - t0, 1e-9)
-        if progress and rank == 0:
+        if progress and run.rank == 0:
             progress({"epoch": epoch + 1, "epochs": cfg.epochs, "step": total_steps, "steps": max(total_steps, 1),
                       "epoch_end": True, "train_loss": state["history"]["train"][-1],
-                      "val_rmse": float(val) if val_takes else None, "lr": opt.param_groups[0]["lr"], "windows_per_s": rate})
+                      "val_rmse": float(val) if val_takes else None, "lr": run.opt.param_groups[0]["lr"],
+                      "windows_per_s": rate})
         log(f"epoch {epoch + 1}/{cfg.epochs}: train loss {state['history']['train'][-1]:.5f}, val RMSE {val:.4f}"
             f"{' (best)' if improved else ''}, {rate:.0f} windows/s")
         epochs_run += 1
@@ -247,10 +291,18 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             break
         if stop_after_epochs is not None and epochs_run >= stop_after_epochs:
             break
+    return _summary(run, epochs_run, t_start, bool(val_takes), keep_last, log)
+
+
+def _summary(run: _Run, epochs_run: int, t_start: float, has_val: bool, keep_last: bool,
+             log: Callable[[str], None]) -> dict:
+    """The run's summary, with a digest of the final weights (equal for equal runs)."""
     import hashlib
 
-    digest = hashlib.sha256(b"".join(v.detach().cpu().numpy().tobytes() for v in net.state_dict().values())).hexdigest()[:16]
-    selected = "last epoch" if keep_last else "validation RMSE" if val_takes else "training loss (no validation takes)"
+    state = run.state
+    digest = hashlib.sha256(b"".join(v.detach().cpu().numpy().tobytes()
+                                     for v in run.net.state_dict().values())).hexdigest()[:16]
+    selected = "last epoch" if keep_last else "validation RMSE" if has_val else "training loss (no validation takes)"
     log(f"trained {epochs_run} epoch(s) in {time.monotonic() - t_start:.1f} s")  # timings live in logs, not outputs
     return {"best_val": state["best_val"], "best_epoch": state["best_epoch"], "epochs": state["epoch"], "selected_by": selected,
-            "rank": rank, "world": world, "weights_sha": digest}
+            "rank": run.rank, "world": run.world, "weights_sha": digest}

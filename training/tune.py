@@ -13,7 +13,7 @@ from typing import Any
 
 from .folds import take_folds
 from .items import actors, parse_item, profile
-from .space import Dimension, parse_space
+from .space import Dimension, parse_space, profile_point
 from .tune_table import trials_csv
 
 BEST = "best.json"
@@ -57,16 +57,6 @@ def network(params: dict[str, Any], actor: str, model: str | None) -> tuple[str,
         if hidden is not None:
             return kind, hidden
     raise ValueError(f"params.yaml: tune.model: no network among {listed} (e.g. bilstm_attn_32)")
-
-
-def profile_point(kind: str, hidden: int, base: dict[str, Any], dims: list[Dimension]) -> dict[str, Any] | None:
-    """The profile's own value of every searched setting (TrainConfig's where it sets none); None when one lies
-    outside its dimension, so that the profile cannot be trial 0."""
-    from .trainer import config
-
-    own = asdict(config(kind, hidden, base))
-    point = {d.name: own[d.name] for d in dims if d.holds(own[d.name])}
-    return point if len(point) == len(dims) else None
 
 
 def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, Any]:
@@ -145,7 +135,7 @@ def _actor_takes(view_path: Path, actor: str):
     """The actor's non-test takes (train and validation) from the shards its view file sits in."""
     from dataset.loader import load_takes
 
-    from .stage import take_cache
+    from .items import take_cache
 
     from dag.yamlio import read_bounded
 

@@ -15,9 +15,8 @@ import tempfile
 from typing import Any
 
 from .crossval import cross_validate
-from .space import SEARCHABLE, Dimension
+from .space import SEARCHABLE, Dimension, profile_point
 from .trainer import config
-from .tune import profile_point
 
 
 def _ray_space(dims: list[Dimension]) -> dict[str, Any]:

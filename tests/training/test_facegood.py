@@ -13,8 +13,9 @@ from dataset.loader import load_takes
 from dataset.lpc import LPC_DIM, WINDOW_FRAMES, lpc_frames
 from tests.training.conftest import write_tiny_shards
 from training import checkpoint as ckpt
-from training.evaluate import label, load_model, row_order
+from training.evaluate import load_model
 from training.inputs import MissingInput
+from training.tables import label, row_order
 from training.items import parse_item
 from training.models.facegood import FacegoodNet
 from training.stage import fit_item

@@ -23,7 +23,7 @@ from torch import nn
 
 from dataset.lpc import ORDER, SUBFRAMES
 
-from .nets import OutputPrior
+from .prior import OutputPrior
 
 FORMANT = (72, 108, 162, 243, 256)  # FACEGOOD's channels along the LPC axis
 ARTICULATION = 256
