@@ -9,7 +9,7 @@ import numpy as np
 from dag.escape import file_part, md, plain_figure, plot_text, video_text
 from dataset.loader import TakeArrays
 
-from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
+from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, leads, row_order
 
 PLOTTED_MOUTH = 3  # the most active mouth channels shown per held-out take
 PLOTTED_SECONDS = 20.0  # of each held-out take, so that single syllables can be seen
@@ -45,6 +45,19 @@ def _gain_lines(models: dict) -> list[str]:
     base = models["mean_pose"]["mean"]
     return ["", "Below the mean pose: " + ", ".join(f"{md(label(k))} {100 * (1 - r['mean'] / base):+.1f} %"
                                                    for k, r in sorted(models.items()) if k != "mean_pose") + "."]
+
+
+def lead_lines(models: dict) -> list[str]:
+    """Per set, ours against the best baseline on the held-out takes: which wins, and by how much."""
+    rows = leads(models)
+    if not rows:
+        return []
+    lines = ["", "| Set | ours | best baseline | who leads |", "|---|---|---|---|"]
+    for r in rows:
+        who = (f"ours, by {r['lead_pct']:.1f} %" if r["ours_wins"] else f"{md(label(r['rival']))}, by {r['lead_pct']:.1f} %")
+        lines.append(f"| {'Mean' if r['set'] == 'mean' else md(r['set'])} | {md(label(r['ours']))} {r['ours_rmse']:.4f} | "
+                     f"{md(label(r['rival']))} {r['rival_rmse']:.4f} | {who} |")
+    return lines
 
 
 def _num(v: float | None) -> str:
@@ -127,11 +140,12 @@ def markdown(report: dict) -> str:
     lines = ["# Held-out RMSE (0-1 scale)", ""]
     if report["models"]:
         lines += ["## Simulated sessions (Table 1's shape)", ""] + table(report["models"]) + _gain_lines(report["models"])
+        lines += lead_lines(report["models"])
         lines += ["", "F sets record the lower face, M sets the whole face; each set is scored on its recorded channels; "
                   "sets without test takes are left out.", ""] + motion_lines(report, report["models"])
     if report.get("real"):
         lines += ["## Real speech (held-out takes, all of each rig's channels)", ""] + table(report["real"])
-        lines += _gain_lines(report["real"]) + [""] + motion_lines(report, report["real"])
+        lines += _gain_lines(report["real"]) + lead_lines(report["real"]) + [""] + motion_lines(report, report["real"])
         for subset in sorted({s for r in report["real"].values() for s in r if s != "mean"}):
             lines += per_channel_lines(report, subset)
     lines += estimate_lines(report.get("estimates") or {})

@@ -9,7 +9,7 @@ from typing import Any
 
 from dag.escape import html_text as _e  # every user string on the page goes through it
 
-from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, row_order
+from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, leads, row_order
 
 FPS = 30.0
 STYLE = """
@@ -154,6 +154,21 @@ def rmse_table(models: dict, reference: bool = False) -> str:
     return f"<table><thead>{head}</thead><tbody>{''.join(body)}</tbody></table>"
 
 
+def lead_table(models: dict) -> str:
+    """Per set, ours against the best baseline on the held-out takes: which wins, and by how much."""
+    rows = leads(models)
+    if not rows:
+        return ""
+    head = "<tr><th>set</th><th>ours</th><th>best baseline</th><th>who leads</th></tr>"
+    body = []
+    for r in rows:
+        who = "ours" if r["ours_wins"] else label(r["rival"])
+        body.append(f"<tr><td>{_e('Mean' if r['set'] == 'mean' else r['set'])}</td>"
+                    f"<td>{_e(label(r['ours']))} {r['ours_rmse']:.4f}</td><td>{_e(label(r['rival']))} {r['rival_rmse']:.4f}</td>"
+                    f"<td>{_e(who)}, by {r['lead_pct']:.1f} %</td></tr>")
+    return f"<table><thead>{head}</thead><tbody>{''.join(body)}</tbody></table>"
+
+
 def motion_table(report: dict, models: dict) -> str:
     """Per set of a table, each model's median r, std ratio and p99 ratio over the channels that move (sortable)."""
     summary = report.get("motion_summary") or {}
@@ -263,8 +278,10 @@ def page(out: Path, report: dict, manifest: dict, qa_doc: dict | None) -> str:
          if verdicts else '<p class="note">No QA verdicts (the pipeline has no qa stage).</p>'),
         ("sync", "Offsets and drift", histograms(verdicts, (qa_doc or {}).get("gates") or {}) if verdicts else ""),
         ("table1", "Held-out RMSE, simulated sessions (Table 1's shape)",
-         rmse_table(report.get("models") or {}) + motion_table(report, report.get("models") or {})),
-        ("real", "Held-out RMSE, real speech", rmse_table(report.get("real") or {}) + motion_table(report, report.get("real") or {})),
+         rmse_table(report.get("models") or {}) + lead_table(report.get("models") or {})
+         + motion_table(report, report.get("models") or {})),
+        ("real", "Held-out RMSE, real speech", rmse_table(report.get("real") or {}) + lead_table(report.get("real") or {})
+         + motion_table(report, report.get("real") or {})),
         ("tune", "Tuning (cross-validation by take, non-test takes only)", tune_tables(report)),
         ("paper", "The paper's Table 1 (their data, for reference)", paper_table()),
         ("channels", "Per-channel RMSE", per_channel(report)),

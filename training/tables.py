@@ -48,3 +48,22 @@ def paper_rows(models: dict[str, dict[str, float]]) -> dict[str, dict[str, float
         best = min(lstms, key=lambda k: models[k]["mean"])
         out["lstm"] = {**models[best], "model": best}
     return out
+
+
+def leads(models: dict[str, dict[str, float]]) -> list[dict]:
+    """Per column (mean, then the sets): our best network against the best baseline (mean pose left out), with the
+    winner's lead in percent of the loser's RMSE; columns lacking either side are left out."""
+    sets = {c for r in models.values() for c in r if c != "mean"}
+    out = []
+    for col in ["mean"] + [s for s in SETS if s in sets] + sorted(sets - set(SETS)):
+        ours = [k for k in models if split_key(k)[0] == "bilstm_attn" and col in models[k]]
+        rivals = [k for k in models if split_key(k)[0] not in ("bilstm_attn", "mean_pose") and col in models[k]]
+        if not ours or not rivals:
+            continue
+        mine = min(ours, key=lambda k: (models[k][col], k))
+        rival = min(rivals, key=lambda k: (models[k][col], k))
+        a, b = models[mine][col], models[rival][col]
+        winner_leads = 100 * (1 - min(a, b) / max(a, b)) if max(a, b) > 0 else 0.0
+        out.append({"set": col, "ours": mine, "ours_rmse": a, "rival": rival, "rival_rmse": b,
+                    "ours_wins": a <= b, "lead_pct": round(winner_leads, 2)})
+    return out

@@ -167,3 +167,22 @@ def test_report_page_shows_the_motion_summary(motion_report):
     assert f'<tr><td>HMM</td><td>F1</td><td data-v="{r["r"]}">{r["r"]:.4f}</td>' in html and "M1" not in html
     odd = {"real": {"a<b>": {"F1": 0.1, "mean": 0.1}}, "motion_summary": {"a<b>": {"F1": {"r": None, "channels": 0}}}}
     assert "<td>a&lt;b&gt;</td><td>F1</td><td data-v=\"\">-</td>" in site.motion_table(odd, odd["real"])
+
+
+# ---- who wins: ours against the best baseline, per set ---------------------------------------------------------
+
+
+def test_the_report_says_which_baseline_wins_and_by_how_much():
+    from training.site import lead_table
+
+    models = {"bilstm_attn_32": {"mean": 0.0318, "F1": 0.0250}, "bilstm_attn_64": {"mean": 0.0330, "F1": 0.0240},
+              "lstm_32": {"mean": 0.0314, "F1": 0.0260}, "hmm": {"mean": 0.0505, "F1": 0.0480},
+              "mean_pose": {"mean": 0.0200, "F1": 0.0100}}  # the mean pose is never the rival
+    report = {"units": "0-1", "models": models}
+    text = markdown(report)
+    # Mean: the LSTM (0.0314) leads our best (ours-32, 0.0318) by 1 - 0.0314 / 0.0318 = 1.26 %
+    assert "| Mean | ours-32 0.0318 | LSTM (32) 0.0314 | LSTM (32), by 1.3 % |" in text
+    # F1: our best is ours-64 (0.0240), ahead of the LSTM's 0.0260 by 1 - 0.0240 / 0.0260 = 7.7 %
+    assert "| F1 | ours-64 0.0240 | LSTM (32) 0.0260 | ours, by 7.7 % |" in text
+    html = lead_table(models)
+    assert html.count("<tr>") == 3 and "LSTM (32), by 1.3 %" in html and "ours, by 7.7 %" in html
