@@ -35,7 +35,7 @@ VELOCITY_DELTA = 0.1  # Huber's delta for frame-to-frame changes (0-1 scale): qu
 def velocity(pred: torch.Tensor, target: torch.Tensor, frame_mask: torch.Tensor) -> torch.Tensor:
     """Huber (delta 0.1) between predicted and true changes from each frame to the next, over pairs both recorded.
 
-    Not in the paper: an addition measured on FACEGOOD's folds of takes (README, "Does the face move?"); weight 0 is
+    Not in the paper: an addition measured on FACEGOOD's folds of takes (docs/benchmarks.md, "Does the face move?"); weight 0 is
     the paper's loss. `pred` and `target` are (runs, frames, channels); `frame_mask` is recorded and valid.
     """
     both = (frame_mask[:, 1:] & frame_mask[:, :-1]).to(pred.dtype)
@@ -47,7 +47,7 @@ def spread(pred: torch.Tensor, target: torch.Tensor, frame_mask: torch.Tensor) -
     """Mean over channels of |std(prediction) - std(truth)| across the batch's recorded, valid frames.
 
     Not in the paper: it makes the face move as much as the actor's at a cost in RMSE, measured on FACEGOOD's folds
-    (README, "Does the face move?"); weight 0 leaves it out. Channels with fewer than two frames in the batch are
+    (docs/benchmarks.md, "Does the face move?"); weight 0 leaves it out. Channels with fewer than two frames in the batch are
     left out.
     """
     m = frame_mask.to(pred.dtype)
