@@ -423,7 +423,7 @@ def _examples(sub) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `a2f` console script."""
     parser = build_parser()
-    if "_ARGCOMPLETE" in os.environ:  # shell completion (pip install argcomplete; see README)
+    if "_ARGCOMPLETE" in os.environ:  # shell completion (pip install argcomplete; see docs/reference/index.md)
         try:
             import argcomplete
 

@@ -54,7 +54,7 @@ class AlignOptions:
     """params.yaml `align:`."""
 
     max_gap_frames: int = 3
-    mouth_lead_s: float = 0.012  # mouth-opening rate leads speech-energy onsets by this much; measured, see README
+    mouth_lead_s: float = 0.012  # mouth-opening rate leads speech-energy onsets by this much; measured, see docs/concepts/alignment.md
     max_offset_s: float = 0.5
     correct: bool = True
     min_r: float = 0.2

@@ -30,10 +30,10 @@ import:
   max_nan_fraction: 0.05    # rows with missing values are dropped up to this fraction of the file
   livelink_timecode_fps: 0  # frame rate of Live Link timecodes' FF field; 0 infers it
   max_duration_gap_s: 5.0   # an export's length and its audio's may differ by this much, or by this fraction
-  max_duration_gap: 0.1     # of the shorter, whichever is larger; further apart is refused before decoding (README)
+  max_duration_gap: 0.1     # of the shorter, whichever is larger; further apart is refused before decoding (docs/howto/daily-takes.md)
 align:
   max_gap_frames: 3         # gaps up to this many frames are interpolated; longer ones are masked
-  mouth_lead_s: 0.012       # mouth-opening rate leads speech-energy onsets by this much (see README)
+  mouth_lead_s: 0.012       # mouth-opening rate leads speech-energy onsets by this much (docs/concepts/alignment.md)
   max_offset_s: 0.5         # largest residual A/V offset the mouth/energy check searches
   correct: true             # shift the audio by the residual when the check is confident
 qa:                         # gates: a take failing one is held back from the shards (a2f takes says why); null turns one off
@@ -53,7 +53,7 @@ split:
   validation: 0.15
   test: 0.2
 tune:                       # per actor, before train: a search scored by cross-validation by take (never a test take)
-  seed: 0                   # the budget (trials, folds) is the training profile's `tune` (README: what tuning costs)
+  seed: 0                   # the budget (trials, folds) is the training profile's `tune` (docs/benchmarks.md: what tuning costs)
   batch: 2                  # trials suggested together; on the Ray executor they run at once (each a task on the cluster)
   model: null               # the network searched (e.g. bilstm_attn_32); null: the profile's first; its choice serves all of the actor's networks
   pruner: {startup_trials: 1, warmup_epochs: 3}   # a trial whose first fold is worse than the median at an epoch stops

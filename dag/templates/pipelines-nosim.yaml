@@ -1,5 +1,5 @@
 # a2f pipeline: one stage per folder, run with `a2f run`, inspected with `a2f status` / `a2f dag`.
-# No simulator: bring takes with `a2f add-take`. Paths are relative to this workspace; ${item} is one foreach value. See README.md for the data flow.
+# No simulator: bring takes with `a2f add-take`. Paths are relative to this workspace; ${item} is one foreach value. See docs/concepts/data-flow.md for the data flow.
 stages:
   import:
     desc: the take's solver export (Faceshift-style or Live Link Face CSV, or a names + matrix pair) as a table in its rig's channel order

@@ -1,5 +1,5 @@
 # a2f pipeline: one stage per folder, run with `a2f run`, inspected with `a2f status` / `a2f dag`.
-# Paths are relative to this workspace; ${item} is one foreach value. See README.md for the data flow.
+# Paths are relative to this workspace; ${item} is one foreach value. See docs/concepts/data-flow.md for the data flow.
 stages:
   fixtures:
     desc: recorded takes of the synthetic performer (RGB-D through depthai, host audio, solver export, truth.json)
