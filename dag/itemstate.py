@@ -1,6 +1,6 @@
 """Each item's state from the records (lock, failure record, hash cache): done, stale with why, failed, not run.
 
-A file is read only when its stat says it may have changed since its item ran (see _Peek); nothing is cached.
+Files are read only when a stat says one may have changed since its item ran (see _Peek); nothing is cached.
 """
 
 from __future__ import annotations
@@ -30,12 +30,14 @@ class ItemState:
 
 
 class _Peek(HashCache):
-    """Whether a dep or out still is what an entry recorded, from stats alone (no file is read).
+    """Whether a dep or out still is what an entry recorded, from stats where they can vouch for it.
 
     With every file's stat matching its hash-cache entry, the recorded hash is compared exactly. Otherwise (files
     hashed within the racy window at commit are not cached, a copied workspace has new inodes) the path counts
     as unchanged when its file count and size are as recorded and no file is newer than the entry's run; a file
-    that is newer is read and hashed, so a clock step or a touched file is never reported as a modified out.
+    that is newer sends every uncached file of the path to be read and hashed, so a clock step or a touched file is
+    never reported as a modified out; a file that vanishes or cannot be read meanwhile (a run replacing it) counts as
+    changed.
     """
 
     def unchanged(self, rel: str, recorded: dict, since_ns: int) -> bool | None:
@@ -56,8 +58,11 @@ class _Peek(HashCache):
             return False
         if missing and all(fst.st_mtime_ns <= since_ns for _, fst in files):
             return True  # nothing written since the entry's run
-        for i in missing:  # a file newer than the run (or the clock stepped back): its bytes decide, never its stat
-            pairs[i] = (files[i][0], self.file_hash(*files[i]))
+        try:
+            for i in missing:  # a file newer than the run (or the clock stepped back): its bytes decide, never its stat
+                pairs[i] = (files[i][0], self.file_hash(*files[i]))
+        except OSError:
+            return False  # removed or unreadable since the walk: not what the entry recorded
         return (folder_hash(base, pairs) if is_dir else pairs[0][1]) == recorded.get("hash")
 
     @property

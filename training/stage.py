@@ -13,7 +13,7 @@ import numpy as np
 from dataset.loader import TakeArrays, load_takes, read_manifest, shards_key
 
 from .items import parse_item, profile, take_cache
-from .trainer import TrainConfig, config, mean_pose, train
+from .trainer import TrainConfig, config, mean_pose, settings_key, train
 
 __all__ = ["actor_subsets", "fit_item", "parse_item", "profile", "run"]
 
@@ -239,7 +239,7 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
         cfg = config(kind, hidden, settings)
         work = workdir or out
         if workdir is not None:  # a killed run resumes only on the same shards and settings
-            _claim(workdir, hashlib.sha256(f"{info['key']}:{json.dumps(asdict(cfg), sort_keys=True)}".encode()).hexdigest()[:32], log)
+            _claim(workdir, hashlib.sha256(f"{info['key']}:{json.dumps(settings_key(asdict(cfg)), sort_keys=True)}".encode()).hexdigest()[:32], log)
         result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"]},
                                       log, progress)
         summary = {"model": kind, "hidden": hidden, **result}

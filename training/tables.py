@@ -65,5 +65,5 @@ def leads(models: dict[str, dict[str, float]]) -> list[dict]:
         a, b = models[mine][col], models[rival][col]
         winner_leads = 100 * (1 - min(a, b) / max(a, b)) if max(a, b) > 0 else 0.0
         out.append({"set": col, "ours": mine, "ours_rmse": a, "rival": rival, "rival_rmse": b,
-                    "ours_wins": a <= b, "lead_pct": round(winner_leads, 2)})
+                    "ours_wins": a <= b, "lead_pct": winner_leads})
     return out

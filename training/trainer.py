@@ -50,6 +50,16 @@ class TrainConfig:
 DEFAULT_HIDDEN = {"facegood": 150}  # sizes of kinds whose item name may omit it (FACEGOOD's dense layer)
 
 
+LATER_FIELDS = ("w_vel", "w_spread")  # TrainConfig fields added after checkpoints were first written
+
+
+def settings_key(config: dict) -> dict:
+    """A TrainConfig's fields as a run is matched by (resume, the pipeline's claim): fields added later that hold their
+    default are left out, so a run killed before they existed resumes under the code that has them."""
+    defaults = asdict(TrainConfig())
+    return {k: v for k, v in config.items() if not (k in LATER_FIELDS and v == defaults[k])}
+
+
 def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     """A TrainConfig for a network kind and size from a profile's settings (keys that are not its fields are ignored;
     a kind with a window of its own, training/inputs.py, keeps it whatever the settings say)."""
@@ -176,7 +186,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
     saved = ckpt.load(last) if last.is_file() else None
     if saved is not None:
-        if saved["config"] != asdict(cfg):
+        if settings_key(saved["config"]) != settings_key(asdict(cfg)):
             raise ckpt.CheckpointError(f"{last}: trained with other settings; remove it to start afresh")
         net.load_state_dict(saved["model"])
     net.to(device)

@@ -64,7 +64,7 @@ tune:                       # per actor, before train: a search scored by cross-
     dropout: {low: 0.0, high: 0.4}
     input_noise: {low: 0.0, high: 0.5}
     attention_std: {choices: [1.0, 4.0]}
-    w_vel: {low: 0.0, high: 4.0}   # the velocity term: on FG's folds 1-4 beat 0 by 1-2.5 points, and damp the motion
+    w_vel: {low: 0.0, high: 4.0}   # the velocity term: on FG's folds 1 and 2 beat 0 by 2.6 and 4.3 points and damp the motion (bench/motion.py)
 train:
   profile: demo             # demo: small and fast on 2 CPU cores; paper: the paper's settings, for a GPU
   # one item per model: ACTOR/MODEL (e.g. F/bilstm_attn_256), or MODEL for every actor; empty: every actor found

@@ -35,6 +35,8 @@ def test_an_out_file_rewritten_with_other_bytes_of_the_same_size_is_modified(ws)
     _cold(ws)
     out = ws / "copied" / "a" / "take.txt"
     out.write_text("ALPHA")
+    st = out.stat()
+    os.utime(out, ns=(st.st_atime_ns, st.st_mtime_ns + HOUR_NS))  # rewritten later than the run (not in its second)
     state = _states(ws)["a"]
     assert state.state == "stale" and state.why == "out copied/a/ modified", state
     assert _states(ws)["b"].state == "done"

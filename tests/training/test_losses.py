@@ -88,3 +88,22 @@ def test_spread_is_the_gap_between_each_channels_std_and_the_truths():
     assert math.isclose(float(spread(pred, target, mask)), 0.25, rel_tol=1e-3)  # mean of 0.5 and 0
     mask[..., 1] = False  # an unrecorded channel is left out, not counted as a zero gap
     assert math.isclose(float(spread(pred, target, mask)), 0.5, rel_tol=1e-3)
+
+
+def test_a_checkpoint_written_before_the_new_loss_weights_resumes(tiny_shards, tmp_path):
+    from dataset.loader import load_takes
+    from training import checkpoint as ckpt
+    from training.trainer import TrainConfig, train
+
+    takes = load_takes(tiny_shards, subsets=["F1"])
+    cfg = TrainConfig(model="bilstm_attn", hidden=8, epochs=3, lr=0.003, threads=1, max_runs_per_epoch=6, window=16)
+    straight = train(cfg, takes, [], tmp_path / "straight", log=lambda _m: None, keep_last=True)
+    out = tmp_path / "old"
+    train(cfg, takes, [], out, log=lambda _m: None, keep_last=True, stop_after_epochs=1)
+    saved = ckpt.load(out / "last.pt")
+    for field in ("w_vel", "w_spread"):  # as an older a2f wrote it
+        del saved["config"][field]
+    ckpt.save(out / "last.pt", saved)
+    logs: list[str] = []
+    resumed = train(cfg, takes, [], out, log=logs.append, keep_last=True)
+    assert any("resumed from" in line for line in logs) and resumed["weights_sha"] == straight["weights_sha"]

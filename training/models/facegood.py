@@ -36,8 +36,9 @@ class FacegoodNet(OutputPrior):
     def __init__(self, n_features: int = SUBFRAMES * ORDER, n_out: int = 51, dense: int = DENSE,
                  dropout: float = 0.0) -> None:
         super().__init__()
-        if n_features % ORDER:
-            raise ValueError(f"facegood: {n_features} input features are not whole sub-frames of {ORDER} LPC coefficients")
+        if n_features != SUBFRAMES * ORDER:
+            raise ValueError(f"facegood: {n_features} input features per frame, expected {SUBFRAMES} sub-frames x {ORDER} "
+                             "LPC coefficients (the shards' lpc column)")
         self.per_frame = n_features // ORDER  # sub-frames per video frame
         layers, c = [], 1
         for i, width in enumerate(FORMANT):  # along the LPC axis (height): 32 -> 16 -> 8 -> 4 -> 2 -> 1
