@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from capture.records import read_json
+from dag.escape import visible
 
 from .audio import AudioError
 from .importer import ImportOptions, read_export, workspace_options
@@ -161,6 +162,10 @@ class MovInfo:
     fps: float | None
 
 
+_READ_MOV = ["-protocol_whitelist", "file", "-f", "mov", "-i"]  # the QuickTime demuxer whatever the bytes say (never
+# concat, hls or another format that opens files it names), reading local files only
+
+
 def ffmpeg() -> str:
     """The ffmpeg binary that imageio-ffmpeg ships."""
     import imageio_ffmpeg
@@ -173,7 +178,7 @@ def probe_mov(mov: Path, shown: str) -> MovInfo:
     size = mov.stat().st_size
     if size > MAX_MOV_BYTES:
         raise LiveLinkError(f"{shown}: {size / 1e9:.1f} GB, more than the {MAX_MOV_BYTES / 1e9:.1f} GB a take's .mov may be")
-    proc = _ffmpeg(["-hide_banner", "-nostdin", "-i", f"file:{mov.resolve()}"], shown)
+    proc = _ffmpeg(["-hide_banner", "-nostdin", *_READ_MOV, f"file:{mov.resolve()}"], shown)
     text = proc.stderr
     if "Input #0" not in text:
         raise LiveLinkError(f"{shown}: not a readable movie ({_last(text)})")
@@ -188,9 +193,10 @@ def decode_audio(mov: Path, out: Path, shown: str, limit: int) -> None:
     """The .mov's first audio track as mono 44.1 kHz 16-bit PCM in `out` (at most `limit` bytes), its sample 0 at the
     movie's time 0 (the first video frame, which the timecodes name): a track starting later is padded with silence,
     an encoder's priming samples are dropped."""
-    proc = _ffmpeg(["-hide_banner", "-nostdin", "-v", "error", "-i", f"file:{mov.resolve()}", "-map", "0:a:0", "-vn",
-                    "-af", "aresample=async=1:first_pts=0", "-ac", "1", "-ar", "44100", "-c:a", "pcm_s16le",
-                    "-fs", str(limit), "-f", "wav", "-y", f"file:{out}"], shown)
+    proc = _ffmpeg(["-hide_banner", "-nostdin", "-v", "error", *_READ_MOV, f"file:{mov.resolve()}", "-map", "0:a:0",
+                    "-vn", "-map_metadata", "-1", "-af", "aresample=async=1:first_pts=0", "-ac", "1", "-ar", "44100",
+                    "-c:a", "pcm_s16le", "-fflags", "+bitexact", "-flags:a", "+bitexact", "-fs", str(limit),
+                    "-f", "wav", "-y", f"file:{out}"], shown)
     if proc.returncode != 0 or not out.is_file() or out.stat().st_size <= 44:
         raise LiveLinkError(f"{shown}: its audio could not be decoded ({_last(proc.stderr)})")
     if out.stat().st_size >= limit:
@@ -223,9 +229,14 @@ class Placement:
 def place(info: TakeInfo, csv_first: str, t_csv: float, csv_rate: float, mov: MovInfo, audio_tc: str | None,
           log_tc: str | None, max_s: float) -> Placement:
     """The audio's offset from the curves: the audio's start timecode (audio_metadata.json, else the .mov's, else
-    take.json's startTimecode, else frame_log.csv's first) minus `t_csv`, the CSV's first row as import reads it."""
-    rate = info.fps or csv_rate
-    starts = [("audio_metadata.json timecode", audio_tc, rate), (".mov timecode", mov.timecode, mov.fps or rate),
+    take.json's startTimecode, else frame_log.csv's first) minus `t_csv`, the CSV's first row as import reads it.
+    Every timecode is read at `csv_rate`, the rate import reads the CSV's at; a take.json videoTargetFrameRate
+    that disagrees with it is refused."""
+    if info.fps is not None and abs(info.fps - csv_rate) > 0.01 * csv_rate:
+        raise LiveLinkError(f"take.json field videoTargetFrameRate: {info.fps:g} fps, but the CSV's timecodes are read "
+                            f"at {csv_rate:g} fps (set import.livelink_timecode_fps to the take's rate)")
+    rate = csv_rate
+    starts = [("audio_metadata.json timecode", audio_tc, rate), (".mov timecode", mov.timecode, rate),
               ("take.json startTimecode", info.start_tc, rate), ("frame_log.csv first timecode", log_tc, rate)]
     timecodes = {"take_start": info.start_tc, "take_end": info.end_tc, "csv_first": csv_first, "mov": mov.timecode,
                  "audio_metadata": audio_tc, "frame_log_first": log_tc}
@@ -256,6 +267,7 @@ class Source:
     names: list[str]
     folder_name: str
     tmp: Path
+    origin: str = ""  # what livelink.json records: the folder's name, or ZIPNAME:FOLDER/ (never where it sits)
     folder: Path | None = None
     zf: zipfile.ZipFile | None = None
     members: dict[str, zipfile.ZipInfo] = field(default_factory=dict)
@@ -299,11 +311,16 @@ def _extract(zf: zipfile.ZipFile, info: zipfile.ZipInfo, dst: Path, limit: int, 
 
 
 def folder_source(folder: Path, tmp: Path) -> Source:
-    """A take folder as the app writes it."""
-    if not (folder / TAKE_JSON).is_file():
+    """A take folder as the app writes it; LiveLinkError for a link in it (never followed, as in a zip)."""
+    with os.scandir(folder) as it:
+        entries = sorted(it, key=lambda e: e.name)
+    link = next((e.name for e in entries if e.is_symlink()), None)
+    if link is not None:
+        raise LiveLinkError(f"{folder / link}: a link: refused (copy the file into the take folder)")
+    names = [e.name for e in entries if e.is_file(follow_symlinks=False)]
+    if TAKE_JSON not in names:
         raise LiveLinkError(f"{folder}: no {TAKE_JSON} (not a Live Link Face take folder)")
-    names = sorted(e.name for e in os.scandir(folder) if e.is_file())
-    return Source(str(folder), names, folder.name, tmp, folder=folder)
+    return Source(str(folder), names, folder.name, tmp, folder=folder, origin=folder.name)
 
 
 def zip_sources(zf: zipfile.ZipFile, shown: str, tmp: Path) -> list[Source]:
@@ -333,7 +350,8 @@ def zip_sources(zf: zipfile.ZipFile, shown: str, tmp: Path) -> list[Source]:
         sub = tmp / f"z{len(out)}"
         sub.mkdir()
         folder_name = PurePosixPath(prefix).name or Path(shown).stem
-        out.append(Source(f"{shown}:{prefix}", sorted(groups[prefix]), folder_name, sub, zf=zf, members=groups[prefix]))
+        out.append(Source(f"{shown}:{prefix}", sorted(groups[prefix]), folder_name, sub, zf=zf, members=groups[prefix],
+                          origin=f"{Path(shown).name}:{prefix}"))
     return out
 
 
@@ -389,10 +407,14 @@ def prepare(src: Source, opts: ImportOptions) -> Prepared:
     decode_audio(mov, wav, mov_where, opts.max_bytes)
     audio_tc = _audio_timecode(src, files.audio_meta)
     log_tc = _first_timecode(src, files.frame_log, opts.max_bytes)
-    csv_rate = opts.livelink_timecode_fps or (60.0 if report.fps_estimate > 45 else 30.0)
+    first, max_ff = _csv_timecodes(csv)
+    csv_rate = opts.livelink_timecode_fps or (60.0 if max_ff >= 30 else 30.0)  # as dataset.importer.parse_timecode
     t0 = float(table.column("time")[0].as_py())
-    placed = place(info, _csv_first(csv), t0, csv_rate, movinfo, audio_tc, log_tc, opts.max_duration_gap_s)
-    record = {"source": src.shown, "slate": info.slate, "take": info.take, "subject": info.subject,
+    if abs(day_diff(seconds(first, csv_rate, src.where(files.csv)), t0)) > 1e-6:
+        raise LiveLinkError(f"{src.where(files.csv)}: its first Timecode {first} is not read at {csv_rate:g} fps: "
+                            f"set import.livelink_timecode_fps")
+    placed = place(info, first, t0, csv_rate, movinfo, audio_tc, log_tc, opts.max_duration_gap_s)
+    record = {"source": src.origin or src.folder_name, "slate": info.slate, "take": info.take, "subject": info.subject,
               "date": info.date, "app_version": info.app_version, "device_model": info.device_model,
               "calibrated": info.calibrated, "csv": files.csv, "csv_kind": files.csv_kind, "mov": files.mov,
               "mov_audio": movinfo.audio, "frames": info.frames, "csv_rows": report.rows_in,
@@ -425,15 +447,16 @@ def _first_timecode(src: Source, name: str | None, limit: int) -> str | None:
     return None
 
 
-def _csv_first(csv: Path) -> str:
-    """The CSV's first Timecode, as written (read_export has checked the file)."""
+def _csv_timecodes(csv: Path) -> tuple[str, float]:
+    """The CSV's first Timecode as written, and the largest FF field of its Timecodes (read_export has checked them)."""
     import csv as csvmod
 
     with open(csv, encoding="utf-8-sig", newline="") as fh:
-        rows = csvmod.reader([fh.readline(1 << 16), fh.readline(1 << 16)])
-        header, first = next(rows), next(rows)
-    col = [h.strip().lower() for h in header].index("timecode")
-    return first[col].strip()
+        rows = csvmod.reader(fh)
+        header = next(rows)
+        col = [h.strip().lower() for h in header].index("timecode")
+        codes = [row[col].strip() for row in rows if len(row) > col]
+    return codes[0], max(float(re.split(r"[:;]", c)[-1]) for c in codes)
 
 
 def label(text: str, fallback: str) -> str:
@@ -485,8 +508,10 @@ def add_source(workspace: Path, src: Source, wanted: Wanted) -> tuple[Path, Prep
         raise LiveLinkError(text) from None
 
 
-def open_sources(path: Path, tmp: Path, stack: contextlib.ExitStack) -> list[Source]:
-    """The takes at `path`: a take folder, or an export zip (kept open on `stack`)."""
+def open_sources(path: Path, tmp: Path, stack: contextlib.ExitStack, links: bool = True) -> list[Source]:
+    """The takes at `path`: a take folder, or an export zip (kept open on `stack`); `links` False: a link refused."""
+    if not links and path.is_symlink():
+        raise LiveLinkError(f"{path}: a link: refused (add-takes follows no links; name its target)")
     if path.is_dir():
         return [folder_source(path, tmp)]
     size = path.stat().st_size
@@ -512,15 +537,17 @@ def find_takes(top: Path) -> list[Path]:
             dirnames[:] = []
             continue
         dirnames.sort()
-        found += [here / f for f in sorted(filenames)
-                  if f.lower().startswith("livelinkface_") and f.lower().endswith(".zip") and (here / f).is_file()]
+        found += [here / f for f in sorted(filenames)  # links too: open_sources refuses them, naming them
+                  if f.lower().startswith("livelinkface_") and f.lower().endswith(".zip")
+                  and ((here / f).is_symlink() or (here / f).is_file())]
     return sorted(found)
 
 
 def _added_line(root: Path, folder: Path, src: Source, prep: Prepared) -> str:
+    """The one line saying a take was added (names and notes shown escaped: a newline in one stays `\\n`)."""
     notes = "; ".join(prep.record["notes"])
-    return (f"added {folder.relative_to(root)} from {src.shown} ({prep.record['csv_kind']} CSV, audio "
-            f"{prep.placement.offset_s * 1000:+.1f} ms from the curves{', ' + notes if notes else ''})")
+    return visible(f"added {folder.relative_to(root)} from {src.shown} ({prep.record['csv_kind']} CSV, audio "
+                   f"{prep.placement.offset_s * 1000:+.1f} ms from the curves{', ' + notes if notes else ''})")
 
 
 def _workspace(args: argparse.Namespace) -> Path:
@@ -576,32 +603,30 @@ def cmd_add_takes(args: argparse.Namespace) -> int:
     for entry in entries:
         with tempfile.TemporaryDirectory(prefix="a2f-livelink-") as tmp, contextlib.ExitStack() as stack:
             try:
-                sources = open_sources(entry, Path(tmp), stack)
+                sources = open_sources(entry, Path(tmp), stack, links=False)
             except (ValueError, OSError) as exc:
                 refused += 1
-                print(f"refused {entry}: {_reason(exc, str(entry))}", flush=True)
+                print(f"refused {visible(entry)}: {_reason(exc, str(entry))}", flush=True)
                 continue
             for src in sources:
                 try:
                     folder, prep = add_source(root, src, wanted)
                 except (ValueError, OSError) as exc:
                     refused += 1
-                    print(f"refused {src.shown}: {_reason(exc, src.shown)}", flush=True)
+                    print(f"refused {visible(src.shown)}: {_reason(exc, src.shown)}", flush=True)
                     continue
                 added += 1
                 print(_added_line(root, folder, src, prep), flush=True)
-    print(f"add-takes: {added} added, {refused} refused, of {added + refused} takes under {top}")
+    print(f"add-takes: {added} added, {refused} refused, of {added + refused} takes under {visible(top)}")
     return 1 if refused else 0
 
 
 def _reason(exc: Exception, shown: str) -> str:
-    """The one-line reason a take was refused, without repeating the take's name in front."""
-    from dag.errors import one_line
-
+    """The one-line reason a take was refused (names escaped), without repeating the take's name in front."""
     if isinstance(exc, OSError) and not isinstance(exc, ValueError):
         text = f"{exc.filename or shown}: {exc.strerror or exc}"
     else:
         text = str(exc)
-    text = one_line(text)
+    text, shown = visible(text), visible(shown)
     rest = text[len(shown):] if text.startswith(shown) else ""
     return rest.lstrip(":/ ") if rest[:1] in (":", "/") or (rest and shown.endswith(("/", ":"))) else text

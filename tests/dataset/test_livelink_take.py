@@ -3,6 +3,7 @@ built in the app's layout from the real capture in ../shared (its audio muxed in
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import zipfile
@@ -217,17 +218,96 @@ def test_csv_choice_prefers_cal_and_never_uses_neutral_or_raw():
 
 
 def test_audio_timecode_priority_and_midnight():
-    info = L.take_info({"slate": "S", "take": 1, "videoTargetFrameRate": 30, "startTimecode": "00:00:00:03"},
+    info = L.take_info({"slate": "S", "take": 1, "videoTargetFrameRate": 60, "startTimecode": "00:00:00:06"},
                        "take.json", "x")
-    mov = L.MovInfo("pcm", "23:59:59:9", 10.0)
+    mov = L.MovInfo("pcm", "23:59:59:54", 10.0)
     t_csv = L.seconds("23:59:59:50.000", 60.0, "csv")
     placed = L.place(info, "23:59:59:50.000", t_csv, 60.0, mov, None, None, 5.0)
-    assert placed.offset_s == pytest.approx(0.9 - 50 / 60)  # the .mov's timecode first, at its own 10 fps
-    assert placed.notes == ["take.json startTimecode 00:00:00:03 is +200 ms from .mov timecode 23:59:59:9 (used)"]
+    assert placed.offset_s == pytest.approx(0.9 - 50 / 60)  # the .mov's timecode first, at the CSV's 60 fps
+    assert placed.notes == ["take.json startTimecode 00:00:00:06 is +200 ms from .mov timecode 23:59:59:54 (used)"]
     alone = L.place(info, "23:59:59:50.000", t_csv, 60.0, L.MovInfo("pcm", None, None), None, None, 5.0)
     assert alone.offset_s == pytest.approx(1 + 0.1 - 50 / 60)  # across midnight
-    with pytest.raises(L.LiveLinkError, match=r"take.json startTimecode 00:00:00:03 is \+0.267 s .* more than"):
+    with pytest.raises(L.LiveLinkError, match=r"take.json startTimecode 00:00:00:06 is \+0.267 s .* more than"):
         L.place(info, "23:59:59:50.000", t_csv, 60.0, L.MovInfo("pcm", None, None), None, None, 0.1)
+
+
+def test_a_take_json_rate_other_than_the_csvs_is_refused_in_one_line():
+    info = L.take_info({"slate": "S", "take": 1, "videoTargetFrameRate": 30, "startTimecode": "10:00:00:03"},
+                       "take.json", "x")
+    with pytest.raises(L.LiveLinkError) as err:
+        L.place(info, "10:00:00:00.000", 36000.0, 60.0, L.MovInfo("pcm", None, None), None, None, 5.0)
+    assert str(err.value) == ("take.json field videoTargetFrameRate: 30 fps, but the CSV's timecodes are read at 60 "
+                              "fps (set import.livelink_timecode_fps to the take's rate)")
+
+
+def _wav(path: Path, seconds: float = 1.0) -> Path:
+    t = np.arange(int(44100 * seconds)) / 44100
+    sf.write(path, (0.3 * np.sin(2 * np.pi * 220 * t)).astype(np.float32), 44100, subtype="PCM_16")
+    return path
+
+
+def test_a_mov_holding_a_concat_script_is_refused_and_reads_nothing_beside_it(tmp_path):
+    _wav(tmp_path / "secret.wav")
+    mov = tmp_path / "S_1_iPhone.mov"
+    mov.write_text("ffconcat version 1.0\nfile secret.wav\n")
+    with pytest.raises(L.LiveLinkError) as err:
+        L.probe_mov(mov, "T/S_1_iPhone.mov")
+    assert str(err.value).startswith("T/S_1_iPhone.mov: not a readable movie (") and "\n" not in str(err.value)
+    with pytest.raises(L.LiveLinkError, match=r"^T/S_1_iPhone.mov: its audio could not be decoded"):
+        L.decode_audio(mov, tmp_path / "audio.wav", "T/S_1_iPhone.mov", 1 << 30)
+    assert not (tmp_path / "audio.wav").exists()
+
+
+def test_decoded_audio_carries_no_metadata_chunk(tmp_path):
+    mov = tmp_path / "S_1_iPhone.mov"
+    _mov(mov, _wav(tmp_path / "a.wav"))
+    L.decode_audio(mov, tmp_path / "audio.wav", "T", 1 << 30)
+    data = (tmp_path / "audio.wav").read_bytes()
+    assert data[:4] == b"RIFF" and data[12:16] == b"fmt " and b"LIST" not in data[:4096]
+    assert data[36:40] == b"data"  # fmt (16 bytes) then the samples: no encoder tag, no tags from the .mov
+
+
+def test_a_link_in_a_take_folder_is_refused_naming_it(tmp_path):
+    folder = tmp_path / "20261219_S_1"
+    folder.mkdir()
+    (folder / "take.json").write_text("{}")
+    (tmp_path / "elsewhere.csv").write_text("Timecode\n")
+    (folder / "S_1_iPhone.csv").symlink_to(tmp_path / "elsewhere.csv")
+    with pytest.raises(L.LiveLinkError) as err:
+        L.folder_source(folder, tmp_path)
+    assert str(err.value) == f"{folder / 'S_1_iPhone.csv'}: a link: refused (copy the file into the take folder)"
+
+
+def test_add_takes_refuses_a_linked_export_zip_naming_it(tmp_path):
+    (tmp_path / "real.zip").write_bytes(b"")
+    (tmp_path / "LiveLinkFace_x.zip").symlink_to(tmp_path / "real.zip")
+    assert L.find_takes(tmp_path) == [tmp_path / "LiveLinkFace_x.zip"]
+    with contextlib.ExitStack() as stack, pytest.raises(L.LiveLinkError) as err:
+        L.open_sources(tmp_path / "LiveLinkFace_x.zip", tmp_path, stack, links=False)
+    assert str(err.value) == f"{tmp_path / 'LiveLinkFace_x.zip'}: a link: refused (add-takes follows no links; name its target)"
+
+
+def test_names_with_a_newline_stay_on_their_line(ws, tmp_path):
+    day = tmp_path / "day"
+    folder = day / "20261219_A\n_1"
+    folder.mkdir(parents=True)
+    (folder / "take.json").write_text("{}")
+    proc = a2f(ws, "add-takes", str(day))
+    assert proc.returncode == 1 and proc.stdout.splitlines() == [
+        f"refused {day}/20261219_A\\n_1: no blendshape CSV (<Slate>_<Take>_<Subject>.csv) in the take",
+        f"add-takes: 0 added, 1 refused, of 1 takes under {day}"]
+
+
+def test_copies_of_one_export_in_different_folders_give_the_same_records(tmp_path, shared):
+    folders = [make_take(tmp_path / "a", shared), make_take(tmp_path / "b" / "deeper", shared)]
+    records = []
+    for i, folder in enumerate(folders):
+        a2f(tmp_path, "init", str(tmp_path / f"ws{i}"), "--no-simulator", check=True)
+        a2f(tmp_path / f"ws{i}", "add-take", "--livelink", str(folder), check=True)
+        take = tmp_path / f"ws{i}" / "raw" / SLATE / f"{SLATE}_7"
+        records.append(((take / "livelink.json").read_bytes(), (take / "session.json").read_bytes()))
+    assert records[0] == records[1]
+    assert json.loads(records[0][0])["source"] == "20261219_MySlate_7"
 
 
 def test_take_json_field_of_the_wrong_type_is_named():
