@@ -328,8 +328,10 @@ def _add_attach_parser(sub) -> None:
 def _add_model_parsers(sub) -> None:
     """train, infer, export: the networks; preview: a take as video."""
     p = sub.add_parser("train", help="train one network on the workspace's shards (resumable)")
-    p.add_argument("--model", choices=["bilstm_attn", "lstm"], default="bilstm_attn", help="network kind (default: the paper's)")
-    p.add_argument("--hidden", type=int, default=256, help="LSTM width per direction (the paper: 128, 256, 512)")
+    p.add_argument("--model", choices=["bilstm_attn", "lstm", "facegood"], default="bilstm_attn",
+                   help="network kind (default: the paper's; facegood reads the shards' lpc column)")
+    p.add_argument("--hidden", type=int, default=256,
+                   help="LSTM width per direction (the paper: 128, 256, 512); facegood: its dense width (FACEGOOD's: 150)")
     p.add_argument("--subsets", default="F1,F2,F3,F4", help="comma-separated subsets of one actor to train on")
     p.add_argument("--profile", help="training profile in params.yaml (default: train.profile)")
     p.add_argument("--shards", help="shard dataset (default: WORKSPACE/shards)")

@@ -16,7 +16,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     from .checkpoint import CheckpointError
     from .stage import profile, take_cache
-    from .trainer import TrainConfig, train
+    from .inputs import inputs
+    from .trainer import config, train
 
     root = Path(args.C).resolve()
     shards = (args.shards if is_remote(args.shards) else Path(args.shards)) if args.shards else root / "shards"
@@ -31,9 +32,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             settings.pop("models", None)
         except (ValueError, KeyError) as exc:
             raise UserError(str(exc), code=2) from None
-    known = set(TrainConfig.__dataclass_fields__)
-    cfg = TrainConfig(**{k: v for k, v in settings.items() if k in known})
-    cfg.model, cfg.hidden = args.model, args.hidden
+    cfg = config(args.model, args.hidden, settings)  # a kind with a window of its own (facegood) keeps it
     for key in ("epochs", "lr", "threads", "seed"):
         if getattr(args, key) is not None:
             setattr(cfg, key, getattr(args, key))
@@ -43,6 +42,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         manifest = read_manifest(shards)
         train_takes = load_takes(shards, subsets, "train", take_cache(root))
         val_takes = load_takes(shards, subsets, "validation", take_cache(root))
+        train_takes, val_takes = inputs(train_takes, args.model, str(shards)), inputs(val_takes, args.model, str(shards))
     except (RigMismatch, ValueError) as exc:
         raise UserError(str(exc), code=2) from None
     if not train_takes:

@@ -3,6 +3,8 @@ in one line when the shards have no lpc column."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import soundfile as sf
@@ -104,3 +106,15 @@ def test_the_report_lists_facegood_beside_the_other_kinds(fitted):
     score = report["models"]["facegood"]["F1"]
     assert 0 < score < 1 and report["table1"]["facegood"]["F1"] == score
     assert f"| FACEGOOD | **{score:.4f}** | **{score:.4f}** |" in markdown(report)  # alone: the best of its columns
+
+
+def test_a2f_train_fits_a_facegood_network_on_the_lpc_column(tmp_path):
+    from tests.conftest import a2f
+
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",), lpc=True)
+    out = tmp_path / "fg"
+    proc = a2f(tmp_path, "train", "--shards", str(shards), "--subsets", "F1", "--model", "facegood", "--hidden", "16",
+               "--epochs", "1", "--threads", "1", "--max-runs", "2", "--out", str(out), check=True, timeout=300)
+    saved = ckpt.load(out / "best.pt")
+    assert saved["kind"] == "facegood" and saved["config"]["window"] == 16 and saved["feat_mean"].shape == (128,)
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["epochs"] == 1
