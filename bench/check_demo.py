@@ -24,8 +24,8 @@ def check(name: str, models: dict) -> bool:
         print(f"{name} {c:>5}: " + "  ".join(f"{k}={v:.4f}" for k, v in row.items() if v is not None))
     best = min(models[k]["mean"] for k in ours)
     mean = models["mean_pose"]["mean"]
-    baselines = {("ridge" if k == "ridge" else models["lstm"].get("model", "lstm") if k == "lstm" else k): models[k]["mean"]
-                 for k in ("lstm", "hmm", "ridge") if k in models}
+    baselines = {(models["lstm"].get("model", "lstm") if k == "lstm" else k): models[k]["mean"]  # every kind but ours
+                 for k in models if not k.startswith("bilstm_attn_") and k != "mean_pose" and "mean" in models[k]}
     rival, theirs = min(baselines.items(), key=lambda kv: kv[1])
     holds = best < mean
     lead = (f"ours leads the best baseline ({rival}, {theirs:.4f}) by {100 * (1 - best / theirs):.1f} %" if best <= theirs
