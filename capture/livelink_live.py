@@ -5,7 +5,9 @@ Every decoded packet is journalled as it arrives (its bytes and its arrival time
 files are built from the journal alone, at a clean stop and by `a2f capture --recover` after a kill alike. The
 curves are written as the app's own CSV (`solver.csv`: Timecode, BlendshapeCount, the 61 curves in its column
 order) with the timecodes the packets carry; session.json's `solver_time_shift_s` puts them on the host clock,
-the one audio.wav's stamps (audio_clock.csv) are on: the least-delayed packet's arrival minus its frame time.
+the one audio.wav's stamps (audio_clock.csv) are on: a low percentile of the packets' arrival minus the time their
+CSV Timecode reads back as (`clock_shift`). Only streams at 30 or 60 fps are captured: the CSV's timecodes label
+frames at the whole rate, and import reads them at 30 or 60.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ STREAM = "livelink"  # the journal's stream name
 SOLVER = "solver.csv"
 RCVBUF = 4 << 20  # bytes of datagrams the kernel may queue while the loop writes (about 5,000 packets)
 PROGRESS_S = 2.0  # seconds between progress lines
+RATES = (30, 60)  # frames a second the app's stream is captured at (import reads Live Link timecodes at 30 or 60)
+SHIFT_WINDOW_S = 1.0  # frames whose delay is further than this from the median delay are not the clock's
+SHIFT_PERCENTILE = 2.0  # the clock: this low percentile of the delays (the least-delayed packets, one outlier aside)
 
 
 @dataclass
@@ -49,7 +54,7 @@ class StreamCounts:
 
 
 class Tracker:
-    """Which packets become frames: the first device's (at its first rate), each frame time once, in frame-time order."""
+    """Which packets become frames: the first device's at 30 or 60 fps, each frame time once, in frame-time order."""
 
     def __init__(self) -> None:
         self.device: str | None = None
@@ -62,10 +67,16 @@ class Tracker:
 
     def offer(self, ts: float, frame: P.FaceFrame) -> str:
         """Count one decoded packet: 'kept', 'reordered' (kept, earlier than one before), 'duplicate', 'refused'
-        (another device or rate) or 'refused-new' (the first packet of that other device or rate)."""
+        (another device or rate), 'refused-new' (the first packet of that other device or rate) or 'refused-rate'
+        (the first packet at a rate other than 30 or 60 fps, before any is kept)."""
+        other = (frame.device_id, frame.rate_num, frame.rate_den)
+        if self.device is None and not supported_rate(frame.rate_num, frame.rate_den):
+            self.counts.refused += 1
+            new = other not in self.others
+            self.others.add(other)
+            return "refused-rate" if new else "refused"
         if self.device is None:
             self.device, self.subject, self.rate = frame.device_id, frame.subject, (frame.rate_num, frame.rate_den)
-        other = (frame.device_id, frame.rate_num, frame.rate_den)
         if other != (self.device, *self.rate):
             self.counts.refused += 1
             new = other not in self.others
@@ -90,6 +101,19 @@ class Tracker:
     def dropped(self) -> int:
         """Frames missing between the first and the last kept one."""
         return dropped_frames(np.array([frame + sub for frame, sub in self.frames]))
+
+
+def supported_rate(num: int, den: int) -> bool:
+    """Whether a stream's rate is one the CSV's timecodes carry exactly: 30 or 60 whole frames a second."""
+    return den > 0 and num % den == 0 and num // den in RATES
+
+
+def clock_shift(arrival: np.ndarray, times: np.ndarray) -> float:
+    """The host clock minus the frames' clock: a low percentile of the delays (arrival - frame time) among those
+    within SHIFT_WINDOW_S of the median, so that no single frame stamped in the future moves the take."""
+    delay = np.asarray(arrival, np.float64) - np.asarray(times, np.float64)
+    near = delay[np.abs(delay - np.median(delay)) <= SHIFT_WINDOW_S]
+    return float(np.percentile(near, SHIFT_PERCENTILE))
 
 
 def dropped_frames(times: np.ndarray) -> int:
@@ -138,7 +162,12 @@ class _Loop:
             return
         self.journal.append_packet(STREAM, self.seq, ts, data)
         self.seq += 1
-        if self.tracker.offer(ts, frame) == "refused-new":
+        kept = self.tracker.offer(ts, frame)
+        if kept == "refused-rate":
+            self.log(f"livelink: refusing device {show(frame.device_id)} ({show(frame.subject)}) at "
+                     f"{frame.rate_num}/{frame.rate_den} fps: a2f captures the stream at 30 or 60 fps (set the "
+                     f"app's frame rate to 30 or 60)")
+        elif kept == "refused-new":
             t = self.tracker
             self.log(f"livelink: refusing device {show(frame.device_id)} ({show(frame.subject)}, "
                      f"{frame.rate_num}/{frame.rate_den} fps): capturing {show(t.device)} ({show(t.subject)}, "
@@ -253,14 +282,18 @@ def finish(folder: Path, session: Session, undecodable: int = 0, recovered: bool
         except P.PacketError:
             undecodable += 1
     rows = tracker.ordered()
+    if not rows and tracker.others:
+        rates = ", ".join(sorted({f"{n}/{d}" for _, n, d in tracker.others}))
+        raise SessionError(f"{folder}: no Live Link Face frame at 30 or 60 fps arrived ({tracker.counts.refused} "
+                           f"packets at {rates} fps refused): set the app's frame rate to 30 or 60")
     if not rows:
         raise SessionError(f"{folder}: no Live Link Face frame arrived on {session.camera.get('listen', '?')}: "
                            f"set the app's Live Link target to this host and port")
     first_audio = _first_stamp(folder / "audio_clock.csv")
     write_csv(folder / SOLVER, [f for _, f in rows])
     arrival = np.array([ts for ts, _ in rows])
-    times = np.array([f.seconds() for _, f in rows])
-    shift = float(np.min(arrival - times))  # network delay is never negative: the least-delayed packet is the clock
+    times = np.array([P.csv_seconds(f.frame, f.sub_frame, f.rate_num, f.rate_den) for _, f in rows])  # as import reads
+    shift = clock_shift(arrival, times)
     fps = rows[0][1].rate
     session.fps = fps
     session.camera.update(serial=tracker.device or "", subject=tracker.subject, rate=f"{tracker.rate[0]}/{tracker.rate[1]}")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import struct
 from dataclasses import dataclass
 from functools import lru_cache
@@ -183,16 +184,24 @@ def timecode(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> str:
     return f"{hours % 24:02d}:{mm:02d}:{ss:02d}:{ff:02d}.{milli:03d}"
 
 
+def csv_seconds(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> float:
+    """The seconds a frame time's CSV Timecode reads back as (HH*3600 + MM*60 + SS + FF.fff / the whole rate, as
+    dataset.importer reads it): the sub-frame to the millisecond, the hours within the day."""
+    hh, mm, ss, ff = timecode(frame, sub_frame, rate_num, rate_den).split(":")
+    return int(hh) * 3600 + int(mm) * 60 + int(ss) + float(ff) / max(1, round(rate_num / rate_den))
+
+
+_CODE = re.compile(r"^([0-9]{1,2}):([0-9]{2}):([0-9]{2}):([0-9]{1,3})(?:\.([0-9]{1,9}))?$")  # ASCII digits only
+
+
 def frame_time(code: str, rate_num: int, rate_den: int = 1) -> tuple[int, float]:
     """Frame number and sub-frame of a CSV Timecode `HH:MM:SS:FF.fff` at a rate; PacketError when malformed."""
-    try:
-        hh, mm, ss, rest = code.strip().split(":")
-        ff_text, _, frac = rest.partition(".")
-        h, m, s, ff = int(hh), int(mm), int(ss), int(ff_text)
-        sub = float("0." + frac) if frac else 0.0
-    except ValueError:
-        raise PacketError(f"timecode {code!r}: not HH:MM:SS:FF.fff") from None
+    match = _CODE.match(code.strip()) if isinstance(code, str) else None
+    if not match:
+        raise PacketError(f"timecode {code!r}: not HH:MM:SS:FF.fff")
+    h, m, s, ff = (int(g) for g in match.groups()[:4])
+    sub = float("0." + match.group(5)) if match.group(5) else 0.0  # digits only: 0 <= sub < 1
     fps = max(1, round(rate_num / rate_den))
-    if min(h, m, s, ff) < 0 or m >= 60 or s >= 60 or ff >= fps:
+    if m >= 60 or s >= 60 or ff >= fps:
         raise PacketError(f"timecode {code!r}: not a time of day at {fps} fps")
     return ((h * 60 + m) * 60 + s) * fps + ff, sub

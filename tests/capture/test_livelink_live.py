@@ -1,6 +1,7 @@
-"""`a2f capture --livelink` end to end: the real Live Link capture replayed over 127.0.0.1 by pylivelinkface at its
-own pace (sped up by a shared clock), host audio from its WAV through the file-backed source, with loss, duplicates,
-reordering, a second device and garbage injected; the take imported from the stream equals the CSV imported."""
+"""`a2f capture --livelink` end to end: the real Live Link capture replayed over 127.0.0.1 at its own pace (sped up by
+a shared clock) as the app's packets (capture.livelink_proto.encode, which test_livelink_proto checks against
+pylivelinkface both ways), host audio from its WAV through the file-backed source, with loss, duplicates, reordering,
+a second device and garbage injected; the take imported from the stream equals the CSV imported."""
 
 from __future__ import annotations
 
@@ -19,19 +20,22 @@ import pytest
 from capture import journal as J
 from capture import livelink_proto as P
 from capture.file_audio import FileInputStream, file_rate, scaled_clock
-from capture.livelink_live import STREAM, capture_livelink, dropped_frames, recover_livelink
+from capture.livelink_live import STREAM, _Loop, capture_livelink, clock_shift, dropped_frames, finish, recover_livelink
 from capture.rigs import builtin
-from capture.session import Session
+from capture.session import Session, SessionError
 from tests.conftest import a2f
-
-pytest.importorskip("pylivelinkface")  # the dev extra's independent protocol peer
-
-from .livelink_peer import Peer  # noqa: E402
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "livelink-neurosync"
 needs_real = pytest.mark.skipif(not (REAL / "testset.csv").is_file(), reason="needs ../shared/data/livelink-neurosync")
 SPEED = 5.0  # the capture clock runs this many times real time: 20.3 s of capture in about 4 s
+DEVICE = "6f1f6b5e-0d4e-11f0-9cd2-0242ac120002"
 OTHER = "0b7e3c52-91aa-4d0e-8f5e-2f4d6c1a9b30"
+
+
+def _packet(frame: int, sub: float, values: np.ndarray, device: str = DEVICE, subject: str = "iPhone",
+            rate: tuple[int, int] = (60, 1)) -> bytes:
+    """The app's packet for one frame."""
+    return P.encode(P.FaceFrame(device, subject, frame, sub, rate[0], rate[1], values))
 
 
 def _real_frames() -> list[tuple[int, float, np.ndarray]]:
@@ -55,7 +59,6 @@ def _send(port: int, frames, clock, order: list[int], extra: dict[int, list[byte
           c0: float | None = None) -> None:
     """Send frames[i] for i in `order`, each when the clock reaches its frame time after the first's at `c0` (default:
     now), and the datagrams in `extra[i]` right after frame i; then set `done`."""
-    peer = Peer()
     t_first = (frames[0][0] + frames[0][1]) / 60
     c0 = clock() if c0 is None else c0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -64,7 +67,7 @@ def _send(port: int, frames, clock, order: list[int], extra: dict[int, list[byte
             due = c0 + (frame + sub) / 60 - t_first  # a late (reordered) frame goes out at once
             while clock() < due:
                 time.sleep(0.0005)
-            s.sendto(peer.packet(frame, sub, values), ("127.0.0.1", port))
+            s.sendto(_packet(frame, sub, values), ("127.0.0.1", port))
             for data in extra.get(i, []):
                 s.sendto(data, ("127.0.0.1", port))
     done.set()
@@ -129,7 +132,7 @@ def test_live_stream_imports_as_the_csv_does(tmp_path) -> None:
     assert (c.frames, c.dropped_frames, c.duplicated_packets, c.reordered_packets, c.refused_packets,
             c.undecodable_packets) == (1218, 0, 0, 0, 0, 0)
     assert (session.source, session.rig, session.fps, session.state) == ("livelink", "arkit52", 60.0, "complete")
-    assert session.camera["serial"] == "6f1f6b5e-0d4e-11f0-9cd2-0242ac120002" and session.camera["subject"] == "iPhone"
+    assert session.camera["serial"] == DEVICE and session.camera["subject"] == "iPhone"
     assert not (tmp_path / "live" / "journal").exists()
     live, ref = _import_live(tmp_path / "live"), _import_csv()
     assert live.num_rows == ref.num_rows == 1218
@@ -144,9 +147,9 @@ def test_loss_duplicates_reordering_and_a_second_device_are_counted(tmp_path) ->
         order[a], order[a + 1] = order[a + 1], order[a]
     order[order.index(200) + 1:order.index(200) + 1] = [200]  # two sent twice
     order[order.index(700) + 1:order.index(700) + 1] = [700]
-    other = Peer(subject="iPad", device=OTHER)
     values = np.zeros(P.COUNT, np.float32)
-    extra = {400: [other.packet(1, 0.0, values), b"not a face packet"], 401: [other.packet(2, 0.0, values)],
+    extra = {400: [_packet(1, 0.0, values, OTHER, "iPad"), b"not a face packet"],
+             401: [_packet(2, 0.0, values, OTHER, "iPad")],
              402: [bytes([6]) + (2**31 - 1).to_bytes(4, "big") + b"\0" * 300]}
     session, log, frames = _capture(tmp_path, order, extra)
     c = session.counts
@@ -174,7 +177,11 @@ def test_a_killed_capture_recovers_from_its_journal(tmp_path) -> None:
     child = multiprocessing.get_context("fork").Process(target=_child, args=(str(out), port, t0))
     child.start()
     try:
-        time.sleep(0.3)
+        for _ in range(1000):  # session.json is written once the socket is bound
+            if (out / "session.json").is_file() or not child.is_alive():
+                break
+            time.sleep(0.01)
+        assert (out / "session.json").is_file()
         _send(port, frames[:600], scaled_clock(SPEED, t0), list(range(600)), {}, threading.Event())
         journal = out / J.JOURNAL_DIR / f"{STREAM}.bin"
         for _ in range(400):  # until the child has journalled all 600 (no timing is asserted)
@@ -204,7 +211,7 @@ def test_dropped_frames_counts_time_gaps_at_the_streams_step() -> None:
 
 def test_recover_refuses_a_finished_livelink_take(tmp_path) -> None:
     Session("t", "LL", "LL", "", "full", rig="arkit52", source="livelink", state="complete").write(tmp_path)
-    with pytest.raises(Exception, match="state: 'complete': nothing to recover"):
+    with pytest.raises(SessionError, match="state: 'complete': nothing to recover"):
         recover_livelink(tmp_path)
 
 
@@ -222,3 +229,53 @@ def test_cli_capture_refuses_a_bad_port(tmp_path) -> None:
     proc = a2f(tmp_path, "capture", "--livelink", "--subset", "LL", "--take", "t1", "--port", "70000")
     assert proc.returncode == 2 and proc.stderr.strip() == "a2f: error: --port 70000: not a UDP port (1-65535)"
     assert not (tmp_path / "raw").exists()
+
+
+def _loop(folder: Path) -> tuple[_Loop, list[str]]:
+    log: list[str] = []
+    return _Loop(J.Journal(folder), time.monotonic, log.append), log
+
+
+def test_rates_other_than_30_or_60_are_refused_and_named_once(tmp_path) -> None:
+    loop, log = _loop(tmp_path)
+    values = np.zeros(P.COUNT, np.float32)
+    for i in range(3):
+        loop.packet(_packet(100 + i, 0.0, values, rate=(60000, 1001)), 1.0 + i)
+    loop.packet(_packet(200, 0.0, values, rate=(25, 1)), 5.0)
+    loop.packet(_packet(300, 0.0, values), 6.0)
+    loop.packet(_packet(301, 0.0, values), 6.1)
+    loop.journal.close()
+    c = loop.tracker.counts
+    assert (c.frames, c.refused) == (2, 4) and loop.tracker.rate == (60, 1)
+    assert log == [f"livelink: refusing device '{DEVICE}' ('iPhone') at {rate} fps: a2f captures the stream at 30 or "
+                   f"60 fps (set the app's frame rate to 30 or 60)" for rate in ("60000/1001", "25/1")]
+
+
+def test_a_take_of_other_rates_only_is_refused_naming_them(tmp_path) -> None:
+    loop, _ = _loop(tmp_path)
+    for i in range(3):
+        loop.packet(_packet(100 + i, 0.0, np.zeros(P.COUNT, np.float32), rate=(60000, 1001)), 1.0 + i)
+    loop.journal.close()
+    session = Session("t", "LL", "LL", "", "full", rig="arkit52", source="livelink", state="recording")
+    with pytest.raises(SessionError) as err:
+        finish(tmp_path, session)
+    assert str(err.value) == (f"{tmp_path}: no Live Link Face frame at 30 or 60 fps arrived (3 packets at 60000/1001 "
+                              f"fps refused): set the app's frame rate to 30 or 60")
+
+
+def test_one_frame_stamped_in_the_future_does_not_move_the_take() -> None:
+    times = 36000 + np.arange(600) / 60
+    delay = 0.004 + 0.002 * np.random.default_rng(0).random(600)  # a LAN's 4-6 ms
+    arrival = times + delay
+    arrival[300] = times[300] - 3.0  # one frame stamped 3 s ahead of the rest
+    assert clock_shift(arrival, times) == pytest.approx(0.004, abs=0.0002)  # the least-delayed packets, not -3 s
+
+
+def test_the_shift_uses_the_times_the_csv_reads_back_as(tmp_path) -> None:
+    from dataset.importer import parse_timecode
+
+    frames = [(2209141, 0.9364), (2209170, 0.0004), (2209171, 0.9996)]
+    codes = np.array([P.timecode(f, s, 60, 1) for f, s in frames], dtype=object)
+    back = parse_timecode(codes, 0.0, tmp_path / "solver.csv")
+    assert [P.csv_seconds(f, s, 60, 1) for f, s in frames] == pytest.approx(back.tolist(), abs=1e-9)
+    assert back[0] == pytest.approx(36819 + 1.936 / 60, abs=1e-9)  # the sub-frame to the millisecond, as written

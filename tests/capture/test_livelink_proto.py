@@ -4,6 +4,7 @@ hostile packets."""
 from __future__ import annotations
 
 import csv
+import datetime
 import struct
 from pathlib import Path
 
@@ -29,15 +30,23 @@ def _frame(frame: int = 2209141, sub: float = 0.936) -> P.FaceFrame:
     return P.FaceFrame(DEVICE, "iPhone", frame, float(np.float32(sub)), 60, 1, values)
 
 
+def _second_of_day(t: datetime.datetime) -> int:
+    return t.hour * 3600 + t.minute * 60 + t.second
+
+
 def test_decode_reads_pylivelinkface_packets() -> None:
     values = np.random.default_rng(0).random(P.COUNT).astype(np.float32)
     peer = Peer(subject="iPhone", device=DEVICE)
-    got = [P.decode(peer.packet(f, 0.936, values)) for f in range(2209138, 2209202)]  # across a second's end
-    assert [g.frame for g in got] == list(range(2209138, 2209202))
-    first = got[0]
-    assert (first.device_id, first.subject, first.rate_num, first.rate_den) == (DEVICE, "iPhone", 60, 1)
-    assert first.sub_frame == float(np.float32(0.936))
-    assert np.array_equal(first.values, values)
+    for _ in range(5):
+        before = datetime.datetime.now()
+        got = P.decode(peer.packet(values))
+        after = datetime.datetime.now()
+        assert (got.device_id, got.subject, got.rate_num, got.rate_den) == (DEVICE, "iPhone", 60, 1)
+        assert np.array_equal(got.values, values)
+        # its clock: the frame's whole seconds are the time of day (its frame within the second comes from the
+        # milliseconds it formats into Timecode's frame field, so only the seconds are compared)
+        assert _second_of_day(before) <= got.frame // 60 <= _second_of_day(after)
+        assert 0 <= got.sub_frame < 1
 
 
 def test_pylivelinkface_reads_our_packets() -> None:
@@ -113,6 +122,13 @@ def test_bad_frame_time_is_refused() -> None:
     packet[at + 4:at + 16] = struct.pack(">fii", 0.5, 0, 1)
     with pytest.raises(P.PacketError, match="frame rate 0/1"):
         P.decode(bytes(packet))
+
+
+@pytest.mark.parametrize("code", ["10:13:39:01.5e3", "10:13:39:0_1.936", "10:13:39:+1.936", "10:13:39:01.-5",
+                                  "10:13:39:01.inf", "10:13:39:01.", "-1:13:39:01.000", "10:13:39:\u0661.000"])
+def test_frame_time_takes_digits_only(code) -> None:
+    with pytest.raises(P.PacketError, match=r"not HH:MM:SS:FF.fff$"):
+        P.frame_time(code, 60)
 
 
 def _mutated(data: st.DataObject) -> bytes:
