@@ -5,8 +5,11 @@ Usage: python bench/livelink_stream.py [--seconds 60] [--hidden 32,256] [--out b
 For each hidden size an attention BiLSTM of that shape (untrained weights: the timing does not depend on them) on
 the ARKit rig streams eSpeak speech, played in real time in 10 ms chunks, to a receiver thread on 127.0.0.1 that
 decodes every packet, exactly as the CLI does (one torch thread, the margin measured on a throwaway stream).
-Figures: packets a second and the jitter of their intervals; the latency from a chunk coming in (played) to the frames it
-completes leaving (median, p99), beside the model's fixed lookahead (the window's future); frames received in order.
+Figures: packets a second and the jitter of their intervals; two latencies: the processing latency, from a chunk
+coming in (played) to the rows it completes leaving (latency_*), and the end-to-end latency, from a row's own audio
+playing to its packet leaving (end_to_end_*; own_audio_to_sent_median_ms in runs before it was named), which the lead
+bounds below: the model's lookahead (the centred window's future, 1.2 s) plus a frame, a chunk and the margin;
+frames received in order.
 Also one window's network time at 1 and 2 torch threads, the reason the stream runs one.
 """
 
@@ -124,6 +127,8 @@ def one(hidden: int, audio: np.ndarray) -> dict:
             "latency_median_ms": round(f.latency_median_ms, 2), "latency_p99_ms": round(f.latency_p99_ms, 2),
             "lookahead_s": round(s.lookahead_frames / L.FPS_IN, 3), "margin_ms": round(1000 * margin, 2),
             "lead_ms": round(1000 * lead, 2), "own_audio_to_sent_median_ms": round(float(np.median(own)), 1),
+            "end_to_end_median_ms": round(f.end_to_end_median_ms, 1),
+            "end_to_end_p99_ms": round(f.end_to_end_p99_ms, 1),
             "push_median_ms": round(float(np.median(push)), 3), "push_p99_ms": round(float(np.percentile(push, 99)), 3),
             "send_errors": f.errors, **threads}
 

@@ -274,6 +274,7 @@ class StreamLog:
     errors: int = 0
     first_error: str = ""
     steady: int = 0  # rows made before the last push (the rows after it were its flush of the window's future)
+    lead_s: float = 0.0  # a row's due time minus its own audio time (lead_s): due - lead_s is when its audio played
 
     def add(self, row: int, due: float, sent: float, came_in: float) -> None:
         """Record one row sent."""
@@ -325,7 +326,7 @@ class _Pacer:
 def stream(streamer: Streamer, source, sender: Sender, clock: Clock, lead: float, keep: bool = False,
            progress: Callable[[StreamLog], None] | None = None) -> StreamLog:
     """Push the source's chunks through `streamer` and send every 60 FPS row at its due time; returns the log."""
-    up, log = Upsampler(streamer.a), StreamLog()
+    up, log = Upsampler(streamer.a), StreamLog(lead_s=lead)
     pacer = _Pacer(source, sender, clock, lead, log, keep, streamer.a)
 
     def work(chunk: np.ndarray, final: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -366,7 +367,9 @@ def _run(pacer: _Pacer, source, work: Callable, progress: Callable[[StreamLog], 
 
 @dataclass(frozen=True)
 class Figures:
-    """What a stream achieved: frames, duration, rate and jitter, latency from a chunk coming in to its frames leaving."""
+    """What a stream achieved: frames, duration, rate and jitter; the processing latency (a chunk coming in to the rows
+    it completes leaving) and the end-to-end latency (a row's own audio playing to its packet leaving: the lead, at
+    least the model's lookahead, plus any lateness)."""
 
     frames: int
     duration_s: float
@@ -376,6 +379,8 @@ class Figures:
     latency_median_ms: float
     latency_p99_ms: float
     errors: int
+    end_to_end_median_ms: float = 0.0
+    end_to_end_p99_ms: float = 0.0
 
 
 def figures(log: StreamLog) -> Figures:
@@ -386,18 +391,22 @@ def figures(log: StreamLog) -> Figures:
     gaps = np.diff(sent)
     steady = max(1, log.steady)  # the final push's flush waits for its pace, not for audio
     latency = 1000 * (sent[:steady] - np.asarray(log.came_in[:steady])) if n else np.zeros(1)
+    end_to_end = 1000 * (sent - (np.asarray(log.due) - log.lead_s)) if n else np.zeros(1)
     return Figures(n, duration, (n - 1) / duration if duration > 0 else 0.0,
                    1000 * float(gaps.std()) if len(gaps) else 0.0,
                    1000 * float(np.max(sent - np.asarray(log.due))) if n else 0.0,
-                   float(np.median(latency)), float(np.percentile(latency, 99)), log.errors)
+                   float(np.median(latency)), float(np.percentile(latency, 99)), log.errors,
+                   float(np.median(end_to_end)), float(np.percentile(end_to_end, 99)))
 
 
 def summary(f: Figures, target: str, subject: str, lookahead_s: float, first_error: str = "") -> str:
     """The closing line."""
     err = f"; {f.errors} send error(s) (first: {first_error})" if f.errors else "; no send errors"
     return (f"sent {f.frames} frames to {target} as subject {subject!r} in {f.duration_s:.2f} s ({f.fps:.2f} FPS, "
-            f"jitter {f.jitter_ms:.2f} ms); audio chunk in to its frames sent: median {f.latency_median_ms:.1f} ms, "
-            f"p99 {f.latency_p99_ms:.1f} ms, after the model's {lookahead_s:.3f} s lookahead{err}")
+            f"jitter {f.jitter_ms:.2f} ms); processing (audio chunk in to its frames sent): median "
+            f"{f.latency_median_ms:.1f} ms, p99 {f.latency_p99_ms:.1f} ms; end to end (a frame's audio to its packet): "
+            f"median {f.end_to_end_median_ms:.0f} ms, p99 {f.end_to_end_p99_ms:.0f} ms, at least the model's "
+            f"{lookahead_s:.3f} s lookahead{err}")
 
 
 def _progress(log: StreamLog) -> None:
@@ -428,7 +437,7 @@ def cmd_livelink(args, animator: Animator, audio: np.ndarray | None) -> np.ndarr
     except OSError as exc:  # name resolution
         raise UserError(f"--livelink-udp {args.livelink_udp!r}: {exc}", code=2) from None
     clock, stop = Clock(), threading.Event()
-    chunk = int((args.chunk_ms or CHUNK_MS) / 1000 * SAMPLE_RATE)
+    chunk = int((CHUNK_MS if args.chunk_ms is None else args.chunk_ms) / 1000 * SAMPLE_RATE)  # checked by infer_cmd
     try:
         source = MicAudio(opener, clock, stop, chunk) if args.mic else FileAudio(audio, clock, chunk, stop)
     except Exception as exc:  # sounddevice.PortAudioError: no input device, or one that cannot open 44.1 kHz mono

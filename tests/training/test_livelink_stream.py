@@ -167,6 +167,34 @@ def test_cli_streams_a_file_in_real_time_and_says_what_it_sent(checkpoint, speec
     assert f"sent 59 frames to 127.0.0.1:{rx.port} as subject 'Face1'" in proc.stdout and "FPS" in proc.stdout
 
 
+def test_summary_reports_processing_and_end_to_end_latency():
+    log = L.StreamLog(lead_s=1.25)
+    for m in range(100):
+        due = 10.0 + m / 60 + 1.25
+        log.add(m, due, due + (0.004 if m == 50 else 0.001), due - 0.030)  # each row 1 ms after due, one 4 ms
+    log.steady = 100
+    f = L.figures(log)
+    assert f.latency_median_ms == pytest.approx(31.0) and f.end_to_end_median_ms == pytest.approx(1251.0)
+    assert f.end_to_end_p99_ms == pytest.approx(1251.0 + 0.01 * 3, abs=0.01)
+    line = L.summary(f, "127.0.0.1:9", "a2f", 1.2)
+    assert ("processing (audio chunk in to its frames sent): median 31.0 ms, p99 31.0 ms; end to end (a frame's "
+            "audio to its packet): median 1251 ms, p99 1251 ms, at least the model's 1.200 s lookahead") in line
+
+
+@pytest.mark.parametrize("flag,value,message", [
+    ("--chunk-ms", "nan", "--chunk-ms nan: expected a positive number of milliseconds"),
+    ("--chunk-ms", "inf", "--chunk-ms inf: expected a positive number of milliseconds"),
+    ("--chunk-ms", "0", "--chunk-ms 0: expected a positive number of milliseconds"),
+    ("--chunk-ms", "-5", "--chunk-ms -5: expected a positive number of milliseconds"),
+    ("-o", "{tmp}/missing/out.csv", "-o {tmp}/missing/out.csv: no folder {tmp}/missing to write it in")])
+def test_bad_chunk_ms_or_output_folder_is_one_line_before_anything_loads(tmp_path, flag, value, message):
+    value, message = value.format(tmp=tmp_path), message.format(tmp=tmp_path)
+    args = ["infer", "speech.wav", "--checkpoint", "none.pt", "--stream", "--livelink-udp", "127.0.0.1:9"]
+    proc = a2f(tmp_path, *args, flag, value)  # neither the audio nor the checkpoint exists: checked after the flags
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"a2f: error: {message}"), proc.stderr
+
+
 @pytest.mark.parametrize("target", ["localhost", "127.0.0.1:", "127.0.0.1:0", "127.0.0.1:65536", ":11111",
                                     "127.0.0.1:11111x", "::1:11111", "host name:1", "127.0.0.1:-5"])
 def test_bad_host_port_is_refused_naming_the_flag(target):
