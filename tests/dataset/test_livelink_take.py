@@ -284,7 +284,8 @@ def test_add_takes_refuses_a_linked_export_zip_naming_it(tmp_path):
     assert L.find_takes(tmp_path) == [tmp_path / "LiveLinkFace_x.zip"]
     with contextlib.ExitStack() as stack, pytest.raises(L.LiveLinkError) as err:
         L.open_sources(tmp_path / "LiveLinkFace_x.zip", tmp_path, stack, links=False)
-    assert str(err.value) == f"{tmp_path / 'LiveLinkFace_x.zip'}: a link: refused (add-takes follows no links; name its target)"
+    assert str(err.value) == (f"{tmp_path / 'LiveLinkFace_x.zip'}: a link: refused (add-takes follows no links; "
+                              f"name its target)")
 
 
 def test_names_with_a_newline_stay_on_their_line(ws, tmp_path):
