@@ -408,11 +408,8 @@ def prepare(src: Source, opts: ImportOptions) -> Prepared:
     audio_tc = _audio_timecode(src, files.audio_meta)
     log_tc = _first_timecode(src, files.frame_log, opts.max_bytes)
     first, max_ff = _csv_timecodes(csv)
-    csv_rate = opts.livelink_timecode_fps or (60.0 if max_ff >= 30 else 30.0)  # as dataset.importer.parse_timecode
+    csv_rate = opts.livelink_timecode_fps or (60.0 if max_ff >= 30 else 30.0)  # dataset.importer.parse_timecode's rule
     t0 = float(table.column("time")[0].as_py())
-    if abs(day_diff(seconds(first, csv_rate, src.where(files.csv)), t0)) > 1e-6:
-        raise LiveLinkError(f"{src.where(files.csv)}: its first Timecode {first} is not read at {csv_rate:g} fps: "
-                            f"set import.livelink_timecode_fps")
     placed = place(info, first, t0, csv_rate, movinfo, audio_tc, log_tc, opts.max_duration_gap_s)
     record = {"source": src.origin or src.folder_name, "slate": info.slate, "take": info.take, "subject": info.subject,
               "date": info.date, "app_version": info.app_version, "device_model": info.device_model,

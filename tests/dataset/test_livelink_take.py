@@ -334,3 +334,13 @@ def test_zip_takes_are_found_by_their_take_json_with_dot_parts_dropped(tmp_path)
     assert [(s.shown, s.folder_name, s.names) for s in sources] == [
         (f"{path}:20261219_A_1/", "20261219_A_1", ["A_iPhone.csv", "take.json"]),
         (f"{path}:20261219_A_2/", "20261219_A_2", ["A_iPhone.csv", "take.json"])]
+
+
+def test_the_csvs_first_timecode_and_frame_field_give_imports_rate(tmp_path):
+    from dataset.importer import parse_timecode
+
+    csv = tmp_path / "S_1_iPhone.csv"
+    csv.write_text("Timecode,BlendshapeCount\n10:00:00:28.500,61\n10:00:00:29.500,61\n10:00:01:00.500,61\n")
+    first, max_ff = L._csv_timecodes(csv)
+    assert (first, max_ff) == ("10:00:00:28.500", 29.5)  # under 30: import reads these at 30 fps
+    assert parse_timecode(np.array([first]), 0.0, csv)[0] == pytest.approx(L.seconds(first, 30.0, "csv"))
