@@ -314,12 +314,10 @@ def finish(folder: Path, session: Session, undecodable: int = 0, recovered: bool
 def recover_livelink(folder: Path) -> Session:
     """Finish a Live Link capture that was killed: its export from the journal, its audio's header patched."""
     from . import wav
+    from .replay import recording_session
 
-    session = Session.read(folder)
-    if session.state != "recording":
-        raise SessionError(f"{folder}/session.json: field state: '{session.state}': nothing to recover")
+    session = recording_session(folder)
     audio = folder / session.audio.file
     if audio.is_file():
-        wav.check_repairable(audio)  # refuse before anything in the take is changed
         wav.repair(audio)
     return finish(folder, session, recovered=True)

@@ -65,14 +65,22 @@ def _finalise(session: Session, rgb: rig.StreamStats, xruns: int) -> None:
     session.capture_end = round(rgb.last_ts + 1 / session.fps, 6)
 
 
-def recover_take(folder: Path) -> Session:
-    """Finish a take whose capture was killed: rebuild its recordings from the journal, set counts and end time."""
+def recording_session(folder: Path) -> Session:
+    """A killed capture's session, refused in one line unless it is still recording and its audio can be repaired
+    (checked before anything in the take is changed)."""
     session = Session.read(folder)
     if session.state != "recording":
         raise SessionError(f"{folder}/session.json: field state: '{session.state}': nothing to recover")
     audio = folder / session.audio.file
     if audio.is_file():
-        wav.check_repairable(audio)  # refuse before anything in the take is changed
+        wav.check_repairable(audio)
+    return session
+
+
+def recover_take(folder: Path) -> Session:
+    """Finish a take whose capture was killed: rebuild its recordings from the journal, set counts and end time."""
+    session = recording_session(folder)
+    audio = folder / session.audio.file
     rgb = {seq: (ts, f) for seq, ts, f in J.read(folder, "rgb")}
     depth = {seq: (ts, f) for seq, ts, f in J.read(folder, "depth")}
     if not rgb:
