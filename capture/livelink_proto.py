@@ -186,7 +186,7 @@ def timecode(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> str:
 
 def csv_seconds(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> float:
     """The seconds a frame time's CSV Timecode reads back as (HH*3600 + MM*60 + SS + FF.fff / the whole rate, as
-    dataset.importer reads it): the sub-frame to the millisecond, the hours within the day."""
+    dataset.ingest.importer reads it): the sub-frame to the millisecond, the hours within the day."""
     hh, mm, ss, ff = timecode(frame, sub_frame, rate_num, rate_den).split(":")
     return int(hh) * 3600 + int(mm) * 60 + int(ss) + float(ff) / max(1, round(rate_num / rate_den))
 

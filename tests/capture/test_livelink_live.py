@@ -102,13 +102,13 @@ def _capture(tmp: Path, order: list[int], extra: dict[int, list[bytes]] | None =
 
 
 def _import_live(folder: Path):
-    from dataset.importer import read_take
+    from dataset.ingest.importer import read_take
 
     return read_take(folder, Session.read(folder))[0]
 
 
 def _import_csv():
-    from dataset.importer import read_export
+    from dataset.ingest.importer import read_export
 
     return read_export(REAL / "testset.csv", rig=builtin("arkit52"), audio=REAL / "audio.wav")[0]
 
@@ -272,7 +272,7 @@ def test_one_frame_stamped_in_the_future_does_not_move_the_take() -> None:
 
 
 def test_the_shift_uses_the_times_the_csv_reads_back_as(tmp_path) -> None:
-    from dataset.importer import parse_timecode
+    from dataset.ingest.importer import parse_timecode
 
     frames = [(2209141, 0.9364), (2209170, 0.0004), (2209171, 0.9996)]
     codes = np.array([P.timecode(f, s, 60, 1) for f, s in frames], dtype=object)
