@@ -125,6 +125,12 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     from .session import Session, SessionError
 
+    if not (args.device or args.livelink or args.replay or args.recover):
+        raise UserError("one of --device, --livelink, --replay or --recover is required", code=2)
+    if args.device and (args.replay or args.recover):
+        raise UserError(f"--device: not with {'--replay' if args.replay else '--recover'}", code=2)
+    if args.subject is not None and not args.livelink:
+        raise UserError("--subject: only with --livelink (the Live Link subject name to record)", code=2)
     if args.recover:
         return _recover(Path(args.recover))
     labels = _labels(args)
@@ -186,7 +192,7 @@ def _capture_livelink(args: argparse.Namespace, out: Path, labels: dict[str, str
 
     from dag.errors import UserError, show
 
-    from .livelink_live import capture_livelink
+    from .livelink_live import NoFrames, capture_livelink
     from .session import SessionError
 
     if not args.subset:
@@ -201,9 +207,10 @@ def _capture_livelink(args: argparse.Namespace, out: Path, labels: dict[str, str
     try:
         session = capture_livelink(out, labels["subset"], labels.get("actor_id", labels["subset"]),
                                    labels.get("take_id", out.name), port=args.port, bind=args.bind,
-                                   seconds=args.seconds, stop=stop)
+                                   seconds=args.seconds, stop=stop, subject=args.subject,
+                                   device=None if args.device == "auto" else args.device)
     except (RuntimeError, SessionError) as exc:
-        nothing = not (out / "journal").is_dir() or not any((out / "journal").iterdir())
+        nothing = isinstance(exc, NoFrames) or not (out / "journal").is_dir() or not any((out / "journal").iterdir())
         if nothing:  # no frame arrived (or nothing was written): no take
             shutil.rmtree(out, ignore_errors=True)
         raise UserError(f"{exc}" + ("" if nothing else f"; what was received can be finished with: "

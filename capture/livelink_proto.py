@@ -191,6 +191,13 @@ def csv_seconds(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> f
     return int(hh) * 3600 + int(mm) * 60 + int(ss) + float(ff) / max(1, round(rate_num / rate_den))
 
 
+def unwrap_days(seconds: np.ndarray) -> np.ndarray:
+    """Seconds of day of a take's rows in order, made to run on across midnight as import reads a CSV's Timecode
+    (dataset.ingest.importer.parse_timecode): each drop of more than half a day starts the next day."""
+    t = np.asarray(seconds, np.float64)
+    return t + 86400.0 * np.cumsum(np.r_[0, np.diff(t) < -43200])
+
+
 _CODE = re.compile(r"^([0-9]{1,2}):([0-9]{2}):([0-9]{2}):([0-9]{1,3})(?:\.([0-9]{1,9}))?$")  # ASCII digits only
 
 

@@ -216,8 +216,8 @@ def _add_capture_parsers(sub) -> None:
     p.set_defaults(func=_plugin("capture.cli", "cmd_simulate"))
 
     p = sub.add_parser("capture", help="record a take from a camera or the Live Link Face app, or replay a recorded fixture")
-    src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--device", metavar="auto|ID", help="an attached OAK camera")
+    src = p.add_mutually_exclusive_group()  # one of --device, --livelink, --replay, --recover (capture.cli checks)
+    p.add_argument("--device", metavar="auto|ID", help="an attached OAK camera; with --livelink: only this device id's packets")
     src.add_argument("--livelink", action="store_true", help="the Live Link Face app's stream (UDP) with host audio")
     src.add_argument("--replay", metavar="FIXTURE_DIR", help="a recorded take to replay through the capture pipeline")
     src.add_argument("--recover", metavar="TAKE_DIR", help="finish a take whose capture was killed")
@@ -225,6 +225,7 @@ def _add_capture_parsers(sub) -> None:
     p.add_argument("--seconds", type=float, help="live capture length (--device: 60; --livelink: until Ctrl-C)")
     p.add_argument("--port", type=int, default=11111, help="--livelink: UDP port the app streams to (default 11111)")
     p.add_argument("--bind", default="0.0.0.0", help="--livelink: address to listen on (default 0.0.0.0: every interface)")
+    p.add_argument("--subject", metavar="NAME", help="--livelink: only the packets of this subject name (the app's)")
     p.add_argument("--realtime", action="store_true", help="replay at the recorded pace, as a live capture runs")
     p.add_argument("--subset", help="data set of the take (default: the fixture's; for --device, required with no --out)")
     p.add_argument("--actor", help="whose face (default: the fixture's, or the subset's name)")

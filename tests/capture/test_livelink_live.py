@@ -20,7 +20,8 @@ import pytest
 from capture import journal as J
 from capture import livelink_proto as P
 from capture.file_audio import FileInputStream, file_rate, scaled_clock
-from capture.livelink_live import STREAM, _Loop, capture_livelink, clock_shift, dropped_frames, finish, recover_livelink
+from capture.livelink_live import STREAM, _Loop, capture_livelink, clock_shift, finish, recover_livelink
+from capture.livelink_track import dropped_frames
 from capture.rigs import builtin
 from capture.session import Session, SessionError
 from tests.conftest import a2f
@@ -55,49 +56,80 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+DAY = 86400 * 60  # frames of a day at 60 fps: the frame number wraps to 0 at midnight
+
+
+def _queued(port: int) -> int:
+    """Bytes of datagrams waiting in the socket bound to 127.0.0.1:port (Linux's /proc/net/udp; 0 elsewhere)."""
+    try:
+        with open("/proc/net/udp", encoding="ascii") as fh:
+            rows = [line.split() for line in fh.readlines()[1:]]
+    except OSError:
+        return 0
+    return next((int(r[4].split(":")[1], 16) for r in rows if r[1] == f"0100007F:{port:04X}"), 0)
+
+
 def _send(port: int, frames, clock, order: list[int], extra: dict[int, list[bytes]], done: threading.Event,
           c0: float | None = None) -> None:
     """Send frames[i] for i in `order`, each when the clock reaches its frame time after the first's at `c0` (default:
-    now), and the datagrams in `extra[i]` right after frame i; then set `done`."""
+    now), and the datagrams in `extra[i]` right after frame i (`extra[-1]` before the first), waiting while the
+    receiver's queue holds over 1 MB (so that the kernel drops nothing); then set `done`. Frame numbers run on past
+    midnight in `frames` and wrap to 0 in the packets, as the app's timecode does."""
     t_first = (frames[0][0] + frames[0][1]) / 60
     c0 = clock() if c0 is None else c0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for data in extra.get(-1, []):
+            s.sendto(data, ("127.0.0.1", port))
         for i in order:
             frame, sub, values = frames[i]
             due = c0 + (frame + sub) / 60 - t_first  # a late (reordered) frame goes out at once
             while clock() < due:
                 time.sleep(0.0005)
-            s.sendto(_packet(frame, sub, values), ("127.0.0.1", port))
+            s.sendto(_packet(frame % DAY, sub, values), ("127.0.0.1", port))
             for data in extra.get(i, []):
                 s.sendto(data, ("127.0.0.1", port))
+            while i in extra and _queued(port) > 1 << 20:
+                time.sleep(0.001)
     done.set()
 
 
-def _capture(tmp: Path, order: list[int], extra: dict[int, list[bytes]] | None = None):
-    """Capture the real take sent in `order` into tmp/live; the session and the log lines."""
-    frames = _real_frames()
-    port, clock, log = _free_port(), scaled_clock(SPEED), []
+def _capture(tmp: Path, order: list[int], extra: dict[int, list[bytes]] | None = None, frames=None,
+             whole_audio: bool = True, speed: float = SPEED, name: str = "live", span: list | None = None, **kw):
+    """Capture the real take (or `frames`) sent in `order` into tmp/NAME; the session, the log lines and the frames
+    (and in `span`, the seconds the capture's clock ran). The capture stops when the audio file has played (or,
+    without `whole_audio`, once everything was sent)."""
+    frames = _real_frames() if frames is None else frames
+    port, clock, log = _free_port(), scaled_clock(speed), []
     audio = FileInputStream(REAL / "audio.wav", clock)
-    out = tmp / "live"
+    out = tmp / name
     out.mkdir()
     stop, sent = threading.Event(), threading.Event()
     result = {}
 
     def run():
-        result["session"] = capture_livelink(out, "LL", "LL", "live", port=port, bind="127.0.0.1", stop=stop,
-                                             clock=clock, open_audio=audio, audio_rate=file_rate(REAL / "audio.wav"),
-                                             log=log.append)
+        try:
+            result["session"] = capture_livelink(out, "LL", "LL", "live", port=port, bind="127.0.0.1", stop=stop,
+                                                 clock=clock, open_audio=audio,
+                                                 audio_rate=file_rate(REAL / "audio.wav"), log=log.append, **kw)
+        except Exception as exc:  # noqa: BLE001 - handed to the test
+            result["error"] = exc
 
     worker = threading.Thread(target=run)
+    t0 = clock()
     worker.start()
     for _ in range(200):  # the socket is bound before the audio starts
         if audio.t0 is not None:
             break
         time.sleep(0.01)
     _send(port, frames, clock, order, extra or {}, sent, c0=audio.t0)  # the real take's audio starts at its first row
-    audio.done.wait(60)
+    if whole_audio:
+        audio.done.wait(60)
     stop.set()
     worker.join(60)
+    if span is not None:
+        span.append(clock() - t0)
+    if "error" in result:
+        raise result["error"]
     return result["session"], log, frames
 
 
