@@ -297,7 +297,7 @@ def _no_frames(folder: Path, session: Session, tracker: Tracker) -> NoFrames:
     """The one-line error for a take without a frame: what was asked, and what was seen instead."""
     c, listen = tracker.counts, session.camera.get("listen", "?")
     if any(tracker.wants(device, subject) for device, subject, _, _ in tracker.others):
-        rates = ", ".join(sorted({f"{n}/{r}" for d, s, n, r in tracker.others}))
+        rates = ", ".join(sorted({f"{n}/{r}" for d, s, n, r in tracker.others if tracker.wants(d, s)}))
         return NoFrames(f"{folder}: no Live Link Face frame at 30 or 60 fps arrived ({c.refused} packets at {rates} "
                         f"fps refused): set the app's frame rate to 30 or 60")
     if tracker.want != (None, None):
