@@ -18,8 +18,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dataset.features import FeatureParams, mfcc, windows  # noqa: E402
-from dataset.sync import SAMPLES_PER_FRAME  # noqa: E402
+from dataset.features.mfcc import FeatureParams, mfcc, windows  # noqa: E402
+from dataset.rates import SAMPLES_PER_FRAME  # noqa: E402
 
 
 def speech(seconds: float) -> np.ndarray:

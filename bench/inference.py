@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dataset.features import FeatureParams  # noqa: E402
+from dataset.features.mfcc import FeatureParams  # noqa: E402
 from capture.rigs import builtin  # noqa: E402
 from training.infer import Animator, Streamer, bf16_unsupported  # noqa: E402
 from training.models.nets import BiLSTMAttention  # noqa: E402
@@ -118,7 +118,7 @@ def onnx_row(net, x, ref, threads: int) -> tuple[str, float, float]:
 
 def precision_cost(ws: Path) -> None:
     """RMSE (0-1) on each trained attention-BiLSTM's held-out test takes: fp32 against bf16 and int8."""
-    from dataset.loader import load_takes, read_manifest
+    from dataset.shards.loader import load_takes, read_manifest
     from training.infer import Animator
     from training.trainer import predict_takes, rmse
 

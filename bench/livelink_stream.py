@@ -32,8 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from capture import livelink_proto as P  # noqa: E402
 from capture.rigs import builtin  # noqa: E402
-from dataset.features import FeatureParams  # noqa: E402
-from dataset.sync import SAMPLE_RATE  # noqa: E402
+from dataset.features.mfcc import FeatureParams  # noqa: E402
+from dataset.rates import SAMPLE_RATE  # noqa: E402
 from training import livelink_stream as L  # noqa: E402
 from training.infer import Animator, Streamer  # noqa: E402
 from training.models.nets import build  # noqa: E402

@@ -24,7 +24,7 @@ def main() -> None:
     import torch
     from torch.utils.data import DataLoader
 
-    from dataset.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
+    from dataset.shards.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
 
     with tempfile.TemporaryDirectory() as tmp:
         ws = Path(tmp) / "ws"

@@ -36,7 +36,7 @@ MOVING_STD = 0.05
 
 def pool(shards: Path):
     """The non-test takes of the bench's subset, in take order."""
-    from dataset.loader import load_takes, read_manifest
+    from dataset.shards.loader import load_takes, read_manifest
 
     manifest = read_manifest(shards)
     test = set(manifest["splits"]["ST1"].get("test") or []) if "splits" in manifest else set()

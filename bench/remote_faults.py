@@ -98,7 +98,7 @@ class Campaign:
 
     def new_version(self, ws: Path) -> str:
         """The workspace's shards replaced by new content (every part new); returns its digest."""
-        from dataset.loader import load_takes
+        from dataset.shards.loader import load_takes
         from tests.training.conftest import write_tiny_shards
 
         self.seed += 1
@@ -133,7 +133,7 @@ class Campaign:
     def check(self) -> tuple[str, str]:
         """("ok", digest of the takes) when the remote loads, every part checked; else ("refused", its one-line
         message), or ("other", a message of several lines)."""
-        from dataset.loader import load_takes
+        from dataset.shards.loader import load_takes
 
         try:
             got = digest(load_takes(self.uri))
@@ -143,7 +143,7 @@ class Campaign:
 
     def parts(self) -> list[str]:
         """The keys of the remote's current parts (sorted)."""
-        from dataset.loader import read_manifest
+        from dataset.shards.loader import read_manifest
 
         return sorted(f"{self.key_base}/objects/{i['sha256']}.parquet" for i in read_manifest(self.uri)["files"].values())
 
@@ -180,7 +180,7 @@ def swap_trial(c: Campaign, rng: random.Random, loads: int = 6) -> dict:
     refused, never the edited bytes (checked bytes are the parsed bytes, and the only ones cached)."""
     import threading
 
-    from dataset.loader import load_takes
+    from dataset.shards.loader import load_takes
 
     key = rng.choice(c.parts())
     with c.fs.open_input_stream(key) as fh:

@@ -36,7 +36,7 @@ LOADER = r"""
 import json, sys, time
 from pathlib import Path
 import torch
-from dataset.loader import ContiguousRuns, load_takes
+from dataset.shards.loader import ContiguousRuns, load_takes
 def mem():
     out = {}
     for line in open("/proc/self/status"):

@@ -251,14 +251,14 @@ def _add_take_parsers(sub) -> None:
     p.add_argument("--split", choices=["train", "validation", "test"], help="pin the take's split (default: drawn once, then kept)")
     p.add_argument("--audio-offset", type=float, default=0.0, metavar="S",
                    help="seconds from the export's first row to the audio's first sample (default 0: paired from the first row)")
-    p.set_defaults(func=_plugin("dataset.addtake_cmd", "cmd_add_take"))
+    p.set_defaults(func=_plugin("dataset.ingest.addtake_cmd", "cmd_add_take"))
 
     p = sub.add_parser("add-takes", help="add every Live Link Face take folder and LiveLinkFace_*.zip under a folder")
     p.add_argument("dir", metavar="DIR", help="a day's export from the Live Link Face app")
     p.add_argument("--subset", help="data set of every take (default: each take's slate)")
     p.add_argument("--actor", help="whose face (default: the subset's actor, or the subset's name for a new subset)")
     p.add_argument("--split", choices=["train", "validation", "test"], help="pin every take's split")
-    p.set_defaults(func=_plugin("dataset.livelink_take", "cmd_add_takes"))
+    p.set_defaults(func=_plugin("dataset.ingest.livelink_take", "cmd_add_takes"))
 
 
 def _add_record_parsers(sub) -> None:
@@ -283,7 +283,7 @@ def _add_record_parsers(sub) -> None:
     p.add_argument("--subset", help="only this subset's takes")
     p.add_argument("--held-back", action="store_true", help="only takes a QA gate keeps out of the shards")
     p.add_argument("--format", choices=["table", "json", "csv"], default="table", help="output format (default: table)")
-    p.set_defaults(func=_plugin("dataset.takes", "cmd_takes"))
+    p.set_defaults(func=_plugin("dataset.views.takes", "cmd_takes"))
 
     p = sub.add_parser("show", help="everything known about one take (session, reports, QA, shard, models)",
                        description="Everything the records say about one take: session.json, the import and align "
@@ -291,7 +291,7 @@ def _add_record_parsers(sub) -> None:
                                    "stage's state; paths relative to the workspace. Example: a2f show M1/sim-003")
     p.add_argument("take", metavar="TAKE", help="SUBSET/TAKE, as `a2f takes` lists it")
     p.add_argument("--format", choices=["yaml", "json"], default="yaml", help="output format (default: yaml)")
-    p.set_defaults(func=_plugin("dataset.take_show", "cmd_show"))
+    p.set_defaults(func=_plugin("dataset.views.show", "cmd_show"))
 
     p = sub.add_parser("qa", help="let a take through failed QA gates (accept) or undo that (revoke)",
                        description="a2f qa accept TAKE... --reason TEXT [--gate GATE]: record in params.yaml's qa.accept "
@@ -302,12 +302,12 @@ def _add_record_parsers(sub) -> None:
     p.add_argument("takes", nargs="+", metavar="TAKE", help="SUBSET/TAKE, as `a2f takes` lists it")
     p.add_argument("--gate", action="append", help="a gate to let through (repeatable; all: every gate)")
     p.add_argument("--reason", help="why (required for accept; recorded with your user name and the date)")
-    p.set_defaults(func=_plugin("dataset.qa_accept", "cmd_qa"))
+    p.set_defaults(func=_plugin("dataset.qa.accept", "cmd_qa"))
 
     p = sub.add_parser("push", help="publish shards and models to an S3 remote (parts first, the manifest last)")
     p.add_argument("--remote", help="a remote of params.yaml's `remotes:` (default: A2F_REMOTE, else the first)")
     p.add_argument("--only", choices=["shards", "models"], help="push only these")
-    p.set_defaults(func=_plugin("dataset.remote", "cmd_push"))
+    p.set_defaults(func=_plugin("dataset.shards.remote", "cmd_push"))
 
 
 def _add_attach_parser(sub) -> None:
@@ -323,7 +323,7 @@ def _add_attach_parser(sub) -> None:
     p.add_argument("--rig", help="the export's rig (default: the take's)")
     p.add_argument("--channel-names", metavar="FILE", help="channel names of a matrix export (a rig of its own)")
     p.add_argument("--replace", action="store_true", help="swap an export the take already has")
-    p.set_defaults(func=_plugin("dataset.attach", "cmd_attach_solver"))
+    p.set_defaults(func=_plugin("dataset.ingest.attach", "cmd_attach_solver"))
 
 
 def _add_model_parsers(sub) -> None:

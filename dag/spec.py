@@ -9,7 +9,8 @@ import os
 import posixpath
 import re
 import shlex
-from dataclasses import dataclass, field
+import sys
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -330,14 +331,37 @@ def load(root: Path, overrides: list[str] | None = None) -> Pipeline:
     if not isinstance(raw_stages, dict) or not raw_stages:
         raise SpecError(f"{PIPELINE_FILE}: key 'stages': expected a mapping of stage names")
     stages = {str(name): parse_stage(str(name), body, tree) for name, body in raw_stages.items()}
-    for stage in stages.values():
-        if stage.call is not None:
-            from .codever import find_module
-
-            module = stage.call.split(":")[0]
-            if find_module(module, root) is None:
-                raise _err(stage.name, "call", f"module '{module}' not found (not in the workspace nor installed)")
+    stages = {name: _located(stage, root) for name, stage in stages.items()}
     return Pipeline(root=root, stages=stages, params=tree, overrides=applied)
+
+
+_NOTED: set[str] = set()
+
+
+def _located(stage: StageDef, root: Path) -> StageDef:
+    """The stage with its calls found: a call whose module its package has moved runs at the new path, with a note."""
+    from .codever import find_module
+
+    for key in ("call", "foreach.call"):
+        call = stage.call if key == "call" else (stage.foreach.pattern if stage.foreach and stage.foreach.kind == "call"
+                                                 else None)
+        if call is None or find_module(call.split(":")[0], root) is not None:
+            continue
+        from .moved import moved_call
+
+        new = moved_call(call, root)
+        if new is None or find_module(new.split(":")[0], root) is None:
+            raise _err(stage.name, key, f"module '{call.split(':')[0]}' not found (not in the workspace nor installed)")
+        note = (f"note: {PIPELINE_FILE}: stage '{stage.name}': {key} '{call}' has moved to '{new}'; running that "
+                "(update the file to silence this note)")
+        if note not in _NOTED:  # once per process, however often the pipeline is read
+            _NOTED.add(note)
+            print(note, file=sys.stderr)
+        if key == "call":
+            stage = replace(stage, call=new)
+        else:
+            stage = replace(stage, foreach=replace(stage.foreach, pattern=new))
+    return stage
 
 
 def _load_dvc(root: Path, overrides: list[str] | None) -> Pipeline:

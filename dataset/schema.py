@@ -9,7 +9,6 @@ import pyarrow as pa
 
 from capture.rigs import Rig
 
-from .lpc import LPC_DIM
 
 IMPORTED_VERSION = 2  # 2: width and channel names from the take's rig (v1: Faceshift's 51)
 ALIGNED_VERSION = 2
@@ -62,9 +61,9 @@ IMPORTED = pa.schema([], metadata=_meta("imported", IMPORTED_VERSION, None))  # 
 ALIGNED = pa.schema([], metadata=_meta("aligned", ALIGNED_VERSION, None))
 
 
-def shard_schema(n_features: int, lpc: bool = False) -> pa.Schema:
+def shard_schema(n_features: int, lpc_dim: int = 0) -> pa.Schema:
     """One row per video frame: features, targets and masks of one take (targets as wide as the subset's rig); with
-    `lpc`, the frame's LPC features too."""
+    `lpc_dim`, the frame's LPC features too, that many values."""
     fields = [
         pa.field("take", pa.string(), nullable=False),
         pa.field("frame", pa.int64(), nullable=False),
@@ -74,8 +73,8 @@ def shard_schema(n_features: int, lpc: bool = False) -> pa.Schema:
         pa.field("mask", pa.list_(pa.bool_()), nullable=False),
         pa.field("valid", pa.bool_(), nullable=False),
     ]
-    if lpc:
-        fields.append(pa.field("lpc", pa.list_(pa.float32(), LPC_DIM), nullable=False))  # dataset/lpc.py's layout
+    if lpc_dim:
+        fields.append(pa.field("lpc", pa.list_(pa.float32(), lpc_dim), nullable=False))  # dataset/features/lpc.py's layout
     return pa.schema(fields, metadata={"a2f.table": "shard", "a2f.version": str(SHARD_VERSION)})
 
 

@@ -237,8 +237,8 @@ def _flow(value: object) -> str:
 
 def params_page() -> str:
     """params.yaml keys from the template, then the settings each block is read into."""
-    from dataset.features import FeatureParams
-    from dataset.qa import Gates
+    from dataset.features.mfcc import FeatureParams
+    from dataset.qa.gates import Gates
     from training.trainer import TrainConfig
 
     template = ROOT / "dag" / "templates" / "params.yaml"
@@ -256,11 +256,11 @@ def params_page() -> str:
              "(the HMM baseline's `states`, `components`, `audio_features`). Keys that are not fields are ignored.", "",
              *dataclass_rows(TrainConfig), "",
              "## Feature settings (`features`)", "",
-             "`FeatureParams` (`dataset/features.py`); the template sets a few, the rest keep these defaults. "
+             "`FeatureParams` (`dataset/features/mfcc.py`); the template sets a few, the rest keep these defaults. "
              "The shards' manifest records all of them.", "",
              *dataclass_rows(FeatureParams), "",
              "## QA gates (`qa`)", "",
-             "`Gates` (`dataset/qa.py`); a gate set to `null` is off, and an unknown key is refused in one line.", "",
+             "`Gates` (`dataset/qa/gates.py`); a gate set to `null` is off, and an unknown key is refused in one line.", "",
              *dataclass_rows(Gates, template_comments(template, "qa")), ""]
     return "\n".join(lines)
 
@@ -373,7 +373,8 @@ def formats_page() -> str:
     """session.json, the Arrow tables, the shard manifest and rmse.json, from the code that writes them."""
     from capture import session
     from capture.rigs import builtin
-    from dataset import schema, shard
+    from dataset import schema
+    from dataset.shards import stage as shard
     from training import evaluate
 
     rig = builtin("faceshift51")
@@ -399,9 +400,9 @@ def formats_page() -> str:
              f"## Shards (schema {schema.SHARD_VERSION}; read: {', '.join(map(str, schema.SHARD_VERSIONS_READ))})", "",
              f"`shards/subset=S/split=P/take=T.parquet`, one file per take, `shard_schema` (39 MFCC values, with LPC). "
              f"Versions: {cell(shard_comment)}", "",
-             *_schema_rows(schema.shard_schema(39, lpc=True), schema_src), "",
+             *_schema_rows(schema.shard_schema(39, 128), schema_src), "",
              f"### The manifest (`shards/{shard.MANIFEST}`)", "",
-             "Written by `dataset/shard.py` `build_shards`; its name starts with `_` so that Parquet readers of the "
+             "Written by `dataset/shards/stage.py` `build_shards`; its name starts with `_` so that Parquet readers of the "
              f"folder skip it. One actor's part of it is also in `shards/{shard.ACTORS}/ACTOR.json`.", "",
              *_described("shards manifest", _dict_keys(shard.build_shards, "manifest"), MANIFEST_KEYS), "",
              "## rmse.json", "",
@@ -419,7 +420,7 @@ def _lines_after(source: str, start: str, count: int) -> set[int]:
 # ---------------------------------------------------------------- Python API
 
 
-API_MODULES = ("dataset.loader", "dataset.remote", "dataset.schema")
+API_MODULES = ("dataset.shards.loader", "dataset.shards.remote", "dataset.schema")
 
 
 def api_page() -> str:
@@ -427,7 +428,7 @@ def api_page() -> str:
     lines = [HEADER + "# Python API", "",
              "The loaders training reads shards with, from their docstrings (mkdocstrings). Example:", "",
              "```python", "from pathlib import Path", "from torch.utils.data import DataLoader",
-             "from dataset.loader import load_takes, FrameWindows, ContiguousRuns, collate_batch", "",
+             "from dataset.shards.loader import load_takes, FrameWindows, ContiguousRuns, collate_batch", "",
              'takes = load_takes(Path("shards"), subsets=["F1", "F2"], split="train")',
              "batches = DataLoader(FrameWindows(takes), batch_size=100, shuffle=True, collate_fn=collate_batch)",
              "runs = DataLoader(ContiguousRuns(takes, run_length=32), batch_size=4)   # adjacent frames, for smoothness",

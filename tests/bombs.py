@@ -1,6 +1,6 @@
 """Size bombs for every reader of outside input: small files whose headers or contents claim huge sizes.
 
-Shared by tests/dataset/test_bombs.py (a few cases) and bench/bombs.py (the campaign). Every writer streams, so
+Shared by tests/dataset/ingest/test_bombs.py (a few cases) and bench/bombs.py (the campaign). Every writer streams, so
 making a bomb never needs the memory the bomb claims.
 """
 

@@ -166,7 +166,6 @@ class Workspace:
         from dag import yamlio
         from dag.errors import InputError
         from dataset import catalog as K
-
         try:
             cat = K.load(self.ws)
             doc = yamlio.load_file(self.ws / "params.yaml") or {}

@@ -439,7 +439,7 @@ def read_file(tmp: Path, data: bytes, name: str, reader: Callable[[Path], object
 
 def read_csv_export(path: Path) -> object:
     """The CSV export reader, as `import` and `add-take` call it."""
-    from dataset.importer import read_export
+    from dataset.ingest.importer import read_export
 
     return read_export(path)
 
@@ -447,7 +447,7 @@ def read_csv_export(path: Path) -> object:
 def read_matrix_pair(tmp: Path, suffix: str, data: bytes, names: bytes | None) -> None:
     """The matrix family reader: values file plus an optional names file, at 30 FPS, for a 4-channel rig."""
     from capture.rigs import make
-    from dataset.importer import read_export
+    from dataset.ingest.importer import read_export
 
     folder = Path(tempfile.mkdtemp(dir=tmp))
     try:

@@ -315,7 +315,7 @@ def _report(labels: list[str], channels: list[str]) -> tuple[dict, dict, dict]:
 
 def _kept(subset: str, take: str, channels: list[str]) -> dict:
     from capture.rigs import make
-    from dataset.loader import TakeArrays
+    from dataset.shards.loader import TakeArrays
 
     rng = np.random.default_rng(0)
     n, w = 120, len(channels)
@@ -377,7 +377,7 @@ def checkpoint(path: Path, channels: list[str]) -> Path:
     import torch
 
     from capture.rigs import make
-    from dataset.features import FeatureParams
+    from dataset.features.mfcc import FeatureParams
     from training import checkpoint as ckpt
     from training.models.nets import build
 
@@ -395,7 +395,7 @@ def infer_cases(tmp: Path, channels: list[str], names: dict[str, str]) -> list[O
     a2f's own importer, the JSON parsed; each name one column."""
     from capture.rigs import make
     from capture.solver_csv import header
-    from dataset.importer import read_export
+    from dataset.ingest.importer import read_export
 
     if not channels:
         return []

@@ -98,3 +98,22 @@ def test_packages_import_training_to_dataset_to_capture_never_back_and_dag_none_
                  if (src := m.partition(".")[0]) != (dst := t.partition(".")[0])
                  and (dst in LAYER and (src == "dag" or LAYER[dst] >= LAYER.get(src, -1))))
     assert bad == []
+
+
+FLOW = ("ingest", "sync", "qa", "features", "shards", "views")  # dataset's stages in the order data flows
+
+
+def _group(module: str) -> str | None:
+    """A dataset module's group: its sub-package, or 'shared' for the modules beside them (catalog, schema, ...)."""
+    parts = module.split(".")
+    if parts[0] != "dataset" or len(parts) < 2:
+        return None
+    return parts[1] if parts[1] in FLOW else "shared"
+
+
+def test_dataset_groups_import_along_the_data_flow_and_shared_modules_import_no_group():
+    bad = sorted(f"{m} -> {t}" for m, ts in _graph().items() for t in ts
+                 if (src := _group(m)) and (dst := _group(t)) and src != dst
+                 and (src == "shared" or (dst != "shared" and FLOW.index(dst) > FLOW.index(src))))
+    assert bad == []
+    assert {g for m in _graph() if (g := _group(m))} == {*FLOW, "shared"}

@@ -12,7 +12,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from dag import durable
     from dag.errors import UserError
     from dag.params import load_yaml
-    from dataset.loader import RigMismatch, is_remote, load_takes, read_manifest
+    from dataset.shards.loader import RigMismatch, is_remote, load_takes, read_manifest
 
     from .checkpoint import CheckpointError
     from .stage import profile, take_cache

@@ -9,7 +9,7 @@ from typing import Callable
 
 import numpy as np
 
-from dataset.loader import TakeArrays
+from dataset.shards.loader import TakeArrays
 
 from .folds import without
 from .trainer import TrainConfig, mean_pose, rmse, train

@@ -10,7 +10,7 @@ from typing import Any, Callable
 import numpy as np
 
 from capture.rigs import Rig, mapping
-from dataset.loader import TakeArrays, load_takes, read_manifest
+from dataset.shards.loader import TakeArrays, load_takes, read_manifest
 
 from . import motion
 from .tables import MOTION_STD, PAPER_TABLE1, SETS, paper_rows
@@ -171,7 +171,7 @@ def run(params: dict, ctx) -> None:
     out = ctx.outs[0]
     from .report import markdown, plots, preview
 
-    from dataset.qa_stage import read_verdicts
+    from dataset.qa.stage import read_verdicts
 
     from .site import write
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataset.splits import hash_unit
+from dataset.shards.splits import hash_unit
 
 
 def take_folds(takes: list[str], k: int, seed: int = 0) -> list[list[str]]:

@@ -13,8 +13,8 @@ import torch
 
 from capture.rigs import Rig, builtin, mapping
 from dag.escape import csv_line
-from dataset.features import FeatureParams, cepstra, framed_mel_power, pad_for_windows, with_deltas
-from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
+from dataset.features.mfcc import FeatureParams, cepstra, framed_mel_power, pad_for_windows, with_deltas
+from dataset.rates import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
 from .models.nets import build

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dataset.sync import SAMPLE_RATE
+from dataset.rates import SAMPLE_RATE
 
 from .infer import WRITERS, Animator, Streamer, infer_offline, load_audio_44k
 

@@ -8,9 +8,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from dag.errors import InputError
-from dataset.features import FeatureParams, mfcc
-from dataset.lpc import WINDOW_FRAMES, lpc_frames
-from dataset.loader import TakeArrays
+from dataset.features.mfcc import FeatureParams, mfcc
+from dataset.features.lpc import WINDOW_FRAMES, lpc_frames
+from dataset.shards.loader import TakeArrays
 
 
 @dataclass(frozen=True)

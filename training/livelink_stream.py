@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from capture import livelink_proto as P
-from dataset.sync import SAMPLE_RATE, SAMPLES_PER_FRAME
+from dataset.rates import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from .infer import Animator, Streamer, livelink_rows
 

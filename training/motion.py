@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dataset.loader import TakeArrays
+from dataset.shards.loader import TakeArrays
 
 STATS = ("r", "std_ratio", "p99_ratio")
 TINY = 1e-12  # a std at or below this is a constant signal

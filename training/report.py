@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from dag.escape import file_part, md, plain_figure, plot_text, video_text
-from dataset.loader import TakeArrays
+from dataset.shards.loader import TakeArrays
 
 from .tables import MOTION_STD, PAPER_TABLE1, SETS, label, leads, row_order
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from dataset.loader import TakeArrays, load_takes, read_manifest, shards_key
+from dataset.shards.loader import TakeArrays, load_takes, read_manifest, shards_key
 
 from .items import parse_item, profile, take_cache
 from .trainer import TrainConfig, config, mean_pose, settings_key, train

@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from dataset.loader import ContiguousRuns, FrameWindows, TakeArrays
+from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
 from .inputs import inputs, window

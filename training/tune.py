@@ -133,7 +133,7 @@ def _minutes(takes) -> float:
 
 def _actor_takes(view_path: Path, actor: str):
     """The actor's non-test takes (train and validation) from the shards its view file sits in."""
-    from dataset.loader import load_takes
+    from dataset.shards.loader import load_takes
 
     from .items import take_cache
 

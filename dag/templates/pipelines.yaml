@@ -15,34 +15,34 @@ stages:
     outs: ["raw/${item}/"]
   import:
     desc: the take's solver export (Faceshift-style or Live Link Face CSV, or a names + matrix pair) as a table in its rig's channel order
-    call: dataset.importer:run
+    call: dataset.ingest.importer:run
     foreach: {glob: "raw/*/*/"}
     deps: ["raw/${item}/"]
     params: [import]
     outs: ["imported/${item}/"]
   align:
     desc: blendshapes on an exact 30 FPS grid, audio at 44.1 kHz placed so frame k owns samples [1470k, 1470(k+1))
-    call: dataset.align:run
+    call: dataset.sync.align:run
     foreach: {glob: "raw/*/*/"}
     deps: ["raw/${item}/", "imported/${item}/"]
     params: [align]
     outs: ["aligned/${item}/"]
   qa:
     desc: every aligned take against the QA gates (params qa.*); a take failing one is held back from the shards
-    call: dataset.qa_stage:run
+    call: dataset.qa.stage:run
     deps: [aligned/]
     params: [qa]
     outs: [qa/]
   features:
     desc: MFCC + deltas per video frame beside the aligned targets, one take at a time
-    call: dataset.shard:run_features
+    call: dataset.features.stage:run_features
     foreach: {glob: "raw/*/*/"}
     deps: ["raw/${item}/", "aligned/${item}/"]
     params: [features]
     outs: ["features/${item}/"]
   shard:
     desc: every take that passes QA as a Hive-partitioned Parquet dataset (subset=, split=) with manifest.json
-    call: dataset.shard:run_shards
+    call: dataset.shards.stage:run_shards
     deps: [features/, qa/]
     params: [features, split]
     outs: [shards/]

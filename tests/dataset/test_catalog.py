@@ -10,8 +10,8 @@ import yaml
 
 from capture.rigs import make
 from capture.session import Session
-from dataset.loader import FrameWindows, RigMismatch, TakeArrays, load_takes
-from dataset.splits import assign
+from dataset.shards.loader import FrameWindows, RigMismatch, TakeArrays, load_takes
+from dataset.shards.splits import assign
 from tests.conftest import a2f
 from tests.rig_takes import NAMES, write_take
 from tests.training.conftest import write_tiny_shards

@@ -41,7 +41,8 @@ def test_bandpass_equals_butterworth_filtfilt_away_from_the_ends():
 
 def test_align_and_features_do_not_import_scipy_signal():
     code = ("import sys, numpy as np\n"
-            "from dataset import sync, features\n"
+            "from dataset.sync import timing as sync\n"
+            "from dataset.features import mfcc as features\n"
             "rng = np.random.default_rng(0)\n"
             "audio = rng.standard_normal(44100 * 8).astype(np.float32)\n"
             "mouth = rng.random(240)\n"

@@ -13,8 +13,8 @@ import pytest
 import torch
 from torch.utils.data import DataLoader
 
-from dataset.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
-from dataset.shard import MANIFEST
+from dataset.shards.loader import ContiguousRuns, FrameWindows, collate_batch, load_takes
+from dataset.shards.stage import MANIFEST
 from tests.conftest import a2f
 from tests.rig_takes import write_take
 
@@ -140,9 +140,9 @@ def test_adding_a_take_writes_one_shard_file_and_the_manifest(tmp_path):
 
 def test_shards_carry_the_lpc_of_the_aligned_audio_unless_features_lpc_is_off(ws):
     from dataset.audio import read_mono
-    from dataset.features import FeatureParams
-    from dataset.lpc import lpc_frames
-    from dataset.shard import take_features
+    from dataset.features.mfcc import FeatureParams
+    from dataset.features.lpc import lpc_frames
+    from dataset.features.stage import take_features
 
     take = load_takes(ws / "shards", ["F1"])[0]
     audio, _ = read_mono(ws / "aligned" / take.take / "audio.wav")

@@ -11,7 +11,7 @@ import pytest
 
 from capture.rigs import builtin
 from dataset.schema import SHARD_VERSION, fixed_list, shard_schema
-from dataset.shard import sha256_file
+from dataset.features.stage import sha256_file
 
 
 def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2), ("validation", 1), ("test", 1)),
@@ -45,7 +45,7 @@ def write_tiny_shards(root, subsets=("F1", "F2"), takes_per_split=(("train", 2),
                     "time": pa.array(np.arange(frames) / 30.0), "mfcc": fixed_list(feats, 39, pa.float32()),
                     "blendshapes": fixed_list(targets, width, pa.float32()).cast(pa.list_(pa.float32())),
                     "mask": fixed_list(mask, width, pa.bool_()).cast(pa.list_(pa.bool_())),
-                    "valid": pa.array(np.ones(frames, bool)), **extra}, schema=shard_schema(39, lpc=lpc)))
+                    "valid": pa.array(np.ones(frames, bool)), **extra}, schema=shard_schema(39, 128 if lpc else 0)))
                 manifest["splits"].setdefault(subset, {}).setdefault(split, []).append(take)
             folder = root / f"subset={subset}" / f"split={split}"
             folder.mkdir(parents=True)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from capture.rigs import make
-from dataset.importer import read_export
+from dataset.ingest.importer import read_export
 from tests.conftest import a2f
 from tests.rig_takes import NAMES, write_take
 from training import checkpoint as ckpt

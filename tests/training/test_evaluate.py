@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from dataset.loader import TakeArrays
+from dataset.shards.loader import TakeArrays
 from tests.training.conftest import write_tiny_shards
 from training import motion
 from training.evaluate import evaluate

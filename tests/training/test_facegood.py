@@ -11,8 +11,8 @@ import soundfile as sf
 import torch
 
 from capture.rigs import builtin
-from dataset.loader import load_takes
-from dataset.lpc import LPC_DIM, WINDOW_FRAMES, lpc_frames
+from dataset.shards.loader import load_takes
+from dataset.features.lpc import LPC_DIM, WINDOW_FRAMES, lpc_frames
 from tests.training.conftest import write_tiny_shards
 from training import checkpoint as ckpt
 from training.evaluate import load_model

@@ -44,7 +44,7 @@ def test_a_set_name_with_a_slash_stays_one_plot_file_in_the_reports_folder(tmp_p
 def test_infer_csv_headers_quote_names_with_commas_and_quotes(tmp_path):
     from capture.rigs import make
     from capture.solver_csv import header
-    from dataset.importer import read_export
+    from dataset.ingest.importer import read_export
 
     channels = ["JawOpen", "a,b", 'say "hi"', "c|d"]
     ck = H.checkpoint(tmp_path / "c.pt", channels)

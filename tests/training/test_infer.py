@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from dataset.importer import read_export
+from dataset.ingest.importer import read_export
 from tests.conftest import a2f
 from training.infer import Animator, Streamer, infer_offline, load_audio_44k
 

@@ -69,7 +69,7 @@ def test_total_loss_adds_the_velocity_term_by_its_weight():
 
 
 def test_training_with_a_velocity_weight_optimises_the_velocity_term(tiny_shards, tmp_path):
-    from dataset.loader import load_takes
+    from dataset.shards.loader import load_takes
     from training.trainer import TrainConfig, train
 
     takes = load_takes(tiny_shards, subsets=["F1"])
@@ -91,7 +91,7 @@ def test_spread_is_the_gap_between_each_channels_std_and_the_truths():
 
 
 def test_a_checkpoint_written_before_the_new_loss_weights_resumes(tiny_shards, tmp_path):
-    from dataset.loader import load_takes
+    from dataset.shards.loader import load_takes
     from training import checkpoint as ckpt
     from training.trainer import TrainConfig, train
 

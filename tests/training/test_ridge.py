@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from capture.rigs import builtin
-from dataset.loader import load_takes
+from dataset.shards.loader import load_takes
 from training.evaluate import load_model
 from training.models.ridge import ALPHAS, solve, stack
 from training.stage import fit_item
@@ -88,7 +88,7 @@ def _real_preview_shows_it(root, take, model, tmp_path):
 
 def load_takes_rig(root):
     from capture.rigs import Rig
-    from dataset.loader import read_manifest
+    from dataset.shards.loader import read_manifest
 
     manifest = read_manifest(root / "shards")
     return Rig.from_dict(manifest["rigs"]["facegood116"], "shards manifest")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dataset.shard import write_actor_views
+from dataset.shards.stage import write_actor_views
 from tests.conftest import a2f
 from tests.rig_takes import write_take
 from tests.training.conftest import write_tiny_shards

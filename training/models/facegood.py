@@ -11,7 +11,7 @@ of 150 units (linear, as theirs), dropout, and a dense layer to the rig's channe
 Deviations: FACEGOOD's emotion input (16 learnt channels concatenated at every articulation layer, with its
 regulariser loss_R) is left out, as is its loss (position + motion between paired frames): this net trains with
 the project's loss (training/losses.py) like the other kinds, so that the kinds differ in their network and input
-only. Its LPC input comes from dataset/lpc.py (44.1 kHz, 533 ms windows; see the deviations there). Weights start
+only. Its LPC input comes from dataset/features/lpc.py (44.1 kHz, 533 ms windows; see the deviations there). Weights start
 with PyTorch's default initialisation (FACEGOOD: TensorFlow's defaults). Outputs pass OutputPrior.finish, as the
 other networks'.
 """
@@ -21,7 +21,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dataset.lpc import ORDER, SUBFRAMES
+from dataset.features.lpc import ORDER, SUBFRAMES
 
 from .prior import OutputPrior
 

@@ -1,0 +1,1 @@
+"""Shards: the `shard` stage (Parquet by subset and split, with a manifest), the splits, the loaders and the remote store."""
