@@ -21,9 +21,17 @@ SLATE, SUBJECT = "MySlate", "iPhone"
 
 
 def _tc(t: float, fps: float = 60.0) -> str:
-    """Seconds of day as HH:MM:SS:FF.fff at `fps`."""
+    """Seconds of day as HH:MM:SS:FF.fff at `fps` (past midnight: the next day's)."""
     whole = int(t)
-    return f"{whole // 3600:02d}:{whole // 60 % 60:02d}:{whole % 60:02d}:{(t - whole) * fps:06.3f}"
+    return f"{whole // 3600 % 24:02d}:{whole // 60 % 60:02d}:{whole % 60:02d}:{(t - whole) * fps:06.3f}"
+
+
+def _later(row: str, later_s: int) -> str:
+    """A CSV row with its Timecode `later_s` whole seconds later in the day (its frame field as written)."""
+    code, rest = row.split(",", 1)
+    h, m, sec, ff = code.split(":")
+    t = (int(h) * 3600 + int(m) * 60 + int(sec) + later_s) % 86400
+    return f"{t // 3600:02d}:{t // 60 % 60:02d}:{t % 60:02d}:{ff},{rest}"
 
 
 def _mov(path: Path, audio: Path | None, codec: str = "pcm_s16le", audio_at_s: float = 0.0) -> None:
@@ -40,14 +48,16 @@ def _mov(path: Path, audio: Path | None, codec: str = "pcm_s16le", audio_at_s: f
 
 def make_take(dest: Path, shared: Path, take: int = 7, *, calibrated: bool = False, extra_rows: int = 0,
               audio_late_ms: float = 0.0, startcode_ms: float | None = None, audio: bool = True,
-              header: str = "BlendshapeCount", codec: str = "pcm_s16le", audio_at_s: float = 0.0) -> Path:
+              header: str = "BlendshapeCount", codec: str = "pcm_s16le", audio_at_s: float = 0.0,
+              later_s: int = 0) -> Path:
     """A take folder as the app writes it, from the real capture: the audio cut to start `audio_late_ms` after the
-    curves' first row, take.json's startTimecode `startcode_ms` after it (default: where the audio starts) and
-    `frames` `extra_rows` fewer than the CSV's rows."""
+    curves' first row, take.json's startTimecode `startcode_ms` after it (default: where the audio starts),
+    `frames` `extra_rows` fewer than the CSV's rows, and every timecode `later_s` whole seconds later in the day."""
     folder = dest / f"20261219_{SLATE}_{take}"
     folder.mkdir(parents=True)
     base = f"{SLATE}_{take}_{SUBJECT}"
     lines = (shared / LL / "testset.csv").read_text().splitlines()
+    lines[1:] = [_later(line, later_s) for line in lines[1:]]
     lines[0] = lines[0].replace("BlendshapeCount", header)
     body = "\n".join(lines) + "\n"
     if calibrated:
@@ -215,6 +225,29 @@ def test_csv_choice_prefers_cal_and_never_uses_neutral_or_raw():
     assert L.choose_files(["S_3_iPhone.csv", "S_3_iPhone_raw.csv", "S_3_iPhone.mov"], "T", info).csv == "S_3_iPhone.csv"
     with pytest.raises(L.LiveLinkError, match="only S_3_iPhone_neutral.csv, S_3_iPhone_raw.csv: a neutral pose"):
         L.choose_files(["S_3_iPhone_neutral.csv", "S_3_iPhone_raw.csv", "S_3_iPhone.mov"], "T", info)
+
+
+def test_a_take_across_midnight_comes_in_continuous_and_placed(ws, tmp_path, shared):
+    from capture.session import Session
+    from dataset.ingest.importer import read_take
+
+    later = 86399 - (10 * 3600 + 13 * 60 + 39)  # the first row at 23:59:59:01.936, the last at 00:00:19
+    folder = make_take(tmp_path / "day", shared, take=1, audio_late_ms=1000, later_s=later)
+    assert json.loads((folder / "take.json").read_text())["startTimecode"].startswith("00:00:00:01.9")
+    a2f(ws, "add-take", "--livelink", str(folder), "--subset", "LL", check=True)
+    make_take(tmp_path / "ref", shared, take=2, audio_late_ms=1000)
+    a2f(ws, "add-take", "--livelink", str(tmp_path / "ref" / f"20261219_{SLATE}_2"), "--subset", "LL", check=True)
+    takes = [ws / "raw" / "LL" / f"{SLATE}_{n}" for n in (1, 2)]
+    record = json.loads((takes[0] / "livelink.json").read_text())
+    assert record["audio_offset_s"] == pytest.approx(1.0, abs=1e-6)  # startTimecode past midnight, the CSV before
+    assert record["timecodes"]["take_end"].startswith("00:00:19:")
+    night, day = (read_take(t, Session.read(t))[0] for t in takes)
+    t_night, t_day = night.column("time").to_numpy(), day.column("time").to_numpy()
+    assert night.num_rows == day.num_rows == 1218
+    np.testing.assert_allclose(t_night - t_day, later, atol=1e-6)  # on past midnight: no gap, no step back
+    assert night.column("values").to_pylist() == day.column("values").to_pylist()
+    assert Session.read(takes[0]).audio.first_sample_time - t_night[0] == pytest.approx(
+        Session.read(takes[1]).audio.first_sample_time - t_day[0], abs=1e-6)
 
 
 def test_audio_timecode_priority_and_midnight():
