@@ -22,12 +22,14 @@ def file_rate(path: Path) -> int:
 class FileInputStream:
     """`FileInputStream(path, clock)(samplerate=, channels=, dtype=, callback=)` stands where sounddevice.InputStream
     is called: start() plays the file's first channel through `callback(indata, frames, time_info, status)` in
-    blocks paced by `clock`, stop() ends it (it also ends at the file's end)."""
+    blocks paced by `clock`, stop() ends it (it also ends at the file's end). `drift` stands for a sound card whose
+    sample clock runs apart from the host's: the file's samples are handed over at rate x (1 + drift) a second of
+    `clock` (200e-6: a card 200 ppm fast)."""
 
     latency = 0.0  # seconds from a sample entering to its block being handed over, beyond the block itself
 
-    def __init__(self, path: Path, clock: Callable[[], float], block: int = BLOCK) -> None:
-        self.path, self.clock, self.block = Path(path), clock, block
+    def __init__(self, path: Path, clock: Callable[[], float], block: int = BLOCK, drift: float = 0.0) -> None:
+        self.path, self.clock, self.block, self.drift = Path(path), clock, block, drift
         self.callback: Callable | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -55,7 +57,7 @@ class FileInputStream:
         n = len(self.audio)
         for at in range(0, n, self.block):
             end = min(at + self.block, n)
-            due = t0 + end / self.rate
+            due = t0 + end / (self.rate * (1.0 + self.drift))
             while (wait := due - self.clock()) > 0:
                 if self._stop.wait(min(wait, 0.002)):
                     self.done.set()
