@@ -32,15 +32,18 @@ class Exported(torch.nn.Module):
 
 
 def _label(path: Path, animator: Animator) -> None:
-    """Name the output's channels in the model's metadata (`a2f.channels`, a JSON list in output order)."""
+    """Name the output's channels in the model's metadata (`a2f.channels`, a JSON list in output order) and its input
+    (`a2f.features`: the window's frames, the features per frame, the column, and window_future when the window is not
+    centred: the frame is then row window_frames - 1 - window_future)."""
     import json
 
     import onnx
 
     model = onnx.load(str(path))
+    future = {} if animator.future is None else {"window_future": animator.future}  # absent: centred on the frame
     meta = {"a2f.rig": animator.rig.name, "a2f.channels": json.dumps(list(animator.rig.channels)),
             "a2f.features": json.dumps({"window_frames": animator.params.window_frames, "dim": int(animator.mean.shape[0]),
-                                        "input": source(animator.kind).column})}
+                                        "input": source(animator.kind).column, **future})}
     for key, value in meta.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = key, value

@@ -13,7 +13,7 @@ import torch
 
 from capture.rigs import Rig, builtin, mapping
 from dag.escape import csv_line
-from dataset.features.mfcc import FeatureParams, cepstra, framed_mel_power, pad_for_windows, with_deltas
+from dataset.features.mfcc import FeatureParams, cepstra, framed_mel_power, pad_for_windows, window_reach, with_deltas
 from dataset.rates import SAMPLE_RATE, SAMPLES_PER_FRAME
 
 from . import checkpoint as ckpt
@@ -44,7 +44,7 @@ class PrecisionError(ValueError):
 
 @dataclass
 class Animator:
-    """A trained network with its feature normalisation, feature params and rig, as training saw them."""
+    """A trained network with its feature normalisation, feature params, rig and window, as training saw them."""
 
     net: torch.nn.Module
     mean: torch.Tensor
@@ -53,6 +53,7 @@ class Animator:
     kind: str
     rig: Rig
     precision: str = "fp32"  # "bf16": the network under bfloat16 autocast (features stay float32/float64)
+    future: int | None = None  # frames of its window after the frame (the profile's window_future; None: centred)
 
     def run(self, x: torch.Tensor) -> torch.Tensor:
         """The network on normalised windows, in this animator's precision, as float32 on the 0-1 scale."""
@@ -79,17 +80,19 @@ class Animator:
         if "rig" not in state or "features" not in state:
             raise ckpt.CheckpointError(f"{path}: no rig or feature params recorded (trained by an older a2f); retrain it")
         rig = Rig.from_dict(state["rig"], str(path))
-        params = FeatureParams(**state["features"])
+        features = dict(state["features"])
+        future = features.pop("window_future", None)  # recorded beside window_frames when the profile set it
+        params = FeatureParams(**features)
         cfg = state["config"]
         net = build(state["kind"], int(state["feat_mean"].shape[0]), int(cfg["hidden"]), rig.width, float(cfg.get("dropout", 0.0)),
-                    params.window_frames, float(cfg.get("attention_std", 4.0)), int(state.get("members", 1)))
+                    params.window_frames, float(cfg.get("attention_std", 4.0)), int(state.get("members", 1)), future=future)
         net.load_state_dict(state["model"])
         net.eval()
-        return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig)
+        return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig, future=future)
 
     def frames_from_features(self, feats: np.ndarray, batch: int = 64) -> np.ndarray:
         """(n, channels) values 0-100 for per-frame features (n, dim), windows edge-padded."""
-        padded = torch.from_numpy(pad_for_windows(feats, self.params.window_frames))
+        padded = torch.from_numpy(pad_for_windows(feats, self.params.window_frames, self.future))
         windows = padded.unfold(0, self.params.window_frames, 1).transpose(1, 2)
         out = []  # batches of 64: the fastest shape on a 2-core CPU (bench/inference.py)
         for lo in range(0, len(windows), batch):
@@ -118,12 +121,19 @@ def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
     return animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
 
 
-class Streamer:
-    """Chunks of 44.1 kHz audio in, frames out once their window's future (about 1.2 s) has arrived.
+def analysis_reach(p: FeatureParams) -> int:
+    """Samples after a frame's start that its analysis window weighs: the window (win_length, centred in n_fft)
+    spans [start - n_fft / 2 + pad, that + win_length), so 1470 of the n_fft / 2 = 2048 its spectrum's frame reads."""
+    return min(p.n_fft // 2, (p.n_fft - p.win_length) // 2 + p.win_length - p.n_fft // 2)
 
-    Features are computed incrementally: each frame's cepstra once, as soon as its audio is in; its deltas once
-    its neighbours' cepstra are; every emitted frame sees the 64-frame window an offline pass would (the take's
-    two ends included), so streaming equals `infer_offline`. `lookahead_frames` is the latency.
+
+class Streamer:
+    """Chunks of 44.1 kHz audio in, frames out once their window's future has arrived (about 1.2 s for the paper's
+    centred window; 33 ms for one with window_future 0 and no deltas).
+
+    Features are computed incrementally: each frame's cepstra once, as soon as the audio its analysis window weighs
+    is in; its deltas once its neighbours' cepstra are; every emitted frame sees the window an offline pass would
+    (the take's two ends included), so streaming equals `infer_offline`. `lookahead_frames` is the latency.
     """
 
     def __init__(self, animator: Animator) -> None:
@@ -136,11 +146,11 @@ class Streamer:
         if p.top_db is not None:
             raise ValueError("streaming needs features.top_db: null (clipping depends on the whole take's loudest frame)")
         self.a = animator
-        self.half = p.window_frames // 2
-        self.ahead = p.window_frames - self.half - 1  # window frames after the emitted one
-        self.edge = p.delta_width // 2  # cepstra needed after a frame before its deltas are final
-        self.reach = p.n_fft // 2  # audio samples after a frame's centre that its spectrum reads
-        self.future = self.ahead + self.edge - 1 + -(-self.reach // SAMPLES_PER_FRAME)  # 36 by default
+        self.past, self.ahead = window_reach(p.window_frames, animator.future)  # window frames before, after the emitted one
+        self.edge = p.delta_width // 2 if p.deltas else 0  # cepstra needed after a frame before its deltas are final
+        self.reach = p.n_fft // 2  # audio samples after a frame's start that its spectrum's frame spans
+        self.needs = analysis_reach(p)  # of them, those its analysis window weighs (the rest count 0 times)
+        self.future = self.ahead + self.edge - 1 + -(-self.needs // SAMPLES_PER_FRAME)  # 35 by default
         self.s0 = -self.reach  # absolute sample index of self.audio[0] (the zeros before the take count)
         self.audio = np.zeros(self.reach, np.float32)
         self.ceps = np.zeros((0, p.n_mfcc))  # cepstra of frames [c0, c0 + len)
@@ -163,7 +173,7 @@ class Streamer:
         self.audio = np.concatenate([self.audio, np.asarray(chunk, np.float32)])
         end = self.s0 + len(self.audio)  # absolute samples received
         total = end // SAMPLES_PER_FRAME if final else None  # frames of the take, once it has ended
-        self._add_cepstra(total if final else (end - self.reach) // SAMPLES_PER_FRAME + 1)
+        self._add_cepstra(total if final else (end - self.needs) // SAMPLES_PER_FRAME + 1)
         self._add_features(total)
         ready = self.f0 + len(self.feats)
         last = ready if final else ready - self.ahead
@@ -177,7 +187,8 @@ class Streamer:
         return out
 
     def _add_cepstra(self, upto: int) -> None:
-        """Cepstra of frames up to `upto` whose spectra's audio has arrived (zeros after the take's end)."""
+        """Cepstra of frames up to `upto` whose analysis windows' audio has arrived (zeros after the take's end, and
+        for the samples the window weighs 0 that have not arrived: the spectrum offline's, bit for bit)."""
         p = self.a.params
         k0 = self.c0 + len(self.ceps)
         n = upto - k0
@@ -186,7 +197,7 @@ class Streamer:
         lo = k0 * SAMPLES_PER_FRAME - self.reach - self.s0  # frame k0's first sample in self.audio
         seg = self.audio[lo:]
         need = (n - 1) * SAMPLES_PER_FRAME + p.n_fft
-        if len(seg) < need:  # only at the take's end: librosa's centred frames read zeros there
+        if len(seg) < need:  # at the take's end (librosa's centred frames read zeros) or past the analysis window
             seg = np.concatenate([seg, np.zeros(need - len(seg), np.float32)])
         self.ceps = np.concatenate([self.ceps, cepstra(framed_mel_power(seg, n, p), p)])
         self.spectra += n
@@ -215,7 +226,7 @@ class Streamer:
         """Network output for frames [lo, hi): each window's rows, edge frames repeated as offline."""
         p = self.a.params
         last = (total if total is not None else self.f0 + len(self.feats)) - 1
-        rows = [self.feats[np.clip(np.arange(j - self.half, j - self.half + p.window_frames), 0, last) - self.f0]
+        rows = [self.feats[np.clip(np.arange(j - self.past, j - self.past + p.window_frames), 0, last) - self.f0]
                 for j in range(lo, hi)]
         x = (torch.from_numpy(np.stack(rows)) - self.a.mean) / self.a.std
         return (self.a.run(x).clamp(0, 1) * 100).numpy()
@@ -223,7 +234,7 @@ class Streamer:
     def _trim(self) -> None:
         """Drop what no later frame needs: features before the next window, cepstra before the next deltas, audio
         before the next spectrum."""
-        keep_f = max(self.f0, self.emitted - self.half)
+        keep_f = max(self.f0, self.emitted - self.past)
         self.feats, self.f0 = self.feats[keep_f - self.f0:], keep_f
         keep_c = max(self.c0, self.f0 + len(self.feats) - self.a.params.delta_width)
         self.ceps, self.c0 = self.ceps[keep_c - self.c0:], keep_c

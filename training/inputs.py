@@ -1,5 +1,6 @@
 """What each network kind reads, in one place: the MFCC column and the profile's window, or FACEGOOD's LPC column
-and its fixed window. Training, evaluation, the CV folds, inference and export all ask here."""
+and its fixed window, with the profile's window_future after the frame in either. Training, evaluation, the CV folds,
+inference and export all ask here."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from dag.errors import InputError
-from dataset.features.mfcc import FeatureParams, mfcc
+from dataset.features.mfcc import FeatureParams, mfcc, window_reach
 from dataset.features.lpc import WINDOW_FRAMES, lpc_frames
 from dataset.shards.loader import TakeArrays
 
@@ -29,6 +30,10 @@ class MissingInput(InputError):
     """A model kind's input column is not in the shards."""
 
 
+class WindowError(InputError):
+    """A window_future that the kind's window cannot hold."""
+
+
 def source(kind: str) -> Source:
     """The input a model kind reads."""
     return SOURCES.get(kind, MFCC)
@@ -37,6 +42,16 @@ def source(kind: str) -> Source:
 def window(kind: str, configured: int) -> int:
     """The window (video frames) a kind's network reads: its own fixed one, else the configured one."""
     return source(kind).window or configured
+
+
+def future(kind: str, window: int, frames: int | None) -> tuple[int, int]:
+    """(frames before, frames after) the frame in a kind's window of `window` frames with `frames` of future (None:
+    centred); WindowError in one line naming window_future when the window cannot hold it."""
+    try:
+        return window_reach(window, frames)
+    except ValueError as exc:
+        own = f" ({kind}'s own window)" if source(kind).window else ""
+        raise WindowError(f"{exc}{own}") from None
 
 
 def inputs(takes: list[TakeArrays], kind: str, where: str = "the shards") -> list[TakeArrays]:

@@ -3,9 +3,12 @@
 Audio (a file played in real time, or the microphone) goes through the Streamer in chunks; its 30 FPS frames become
 60 FPS rows on ARKit's 52 by the same function `--format livelink` writes with (`infer.livelink_rows`), and each
 row leaves as one Live Link Face packet (protocol version 6, capture/livelink_proto.py) with frame time m / 60.
-Row m is due at the audio clock's `t0 + m / 60 + lead`: `lead` is the audio a row needs after its own time (the
-window's future and the deltas' reach, the odd rows' next frame, one chunk) plus a margin for the compute, so rows
-leave at 60 FPS on the audio's clock, a constant delay after their audio, whatever the chunking.
+Row m is due when the audio clock reads `m / 60 + lead`: `lead` is the audio a row needs after its own time (the
+model's window future, the deltas' reach and the analysis window's, the odd rows' next frame, one chunk) plus a margin
+for the compute, so rows leave at 60 FPS on the audio's clock, a constant delay after their audio, whatever the
+chunking. A file's audio clock is the host's from its first sample (it plays in real time); the microphone's is the
+sound card's sample clock: the samples received, interpolated on the host clock for at most one block, so rows follow
+the card's samples when its clock drifts from the host's.
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ MARGIN_FLOOR_S = 0.010  # the least time allowed between a row's audio arriving 
 PROGRESS_S = 2.0  # seconds between progress lines
 FLUSH_FRAMES = 2  # frames computed at a time when the input ends (the window's future: 36 frames)
 SWITCH_S = 0.0005  # the interpreter's thread switch interval while streaming (Python's default is 5 ms)
+POLL_S = 0.005  # while the model computes and the next row waits on audio yet to come, how often to look again
+ARRIVALS_KEPT = 1 << 16  # microphone blocks whose arrival is kept (the tests read them): 25 min of 1024-sample blocks
 _TARGET = re.compile(r"^(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<host>[A-Za-z0-9._-]+)):(?P<port>[0-9]{1,5})$")
 
 
@@ -109,6 +114,14 @@ class FileAudio:
         """Start playing."""
         self.t0 = self.clock.now()
 
+    def host_time(self, audio_s: float) -> float:
+        """When the audio clock reads `audio_s` (seconds of the recording): the host's, from its first sample."""
+        return self.t0 + audio_s
+
+    def delivered(self) -> int:
+        """Samples handed over so far."""
+        return self.at
+
     def next(self, until: float) -> tuple[np.ndarray, bool, float] | None:
         """The next chunk, whether it is the last and when it had played, once played; None when none is by `until`."""
         end = min(self.at + self.chunk, len(self.audio))
@@ -135,21 +148,61 @@ def open_microphone():
 
 class MicAudio:
     """Microphone blocks at 44.1 kHz mono from `open_stream` (sounddevice.InputStream, or capture/file_audio.py's
-    file-backed stand-in): the audio clock starts at the first block's arrival less its length."""
+    file-backed stand-in). The audio clock is the card's: the samples received by the last block's arrival, then the
+    host clock for at most one more block (a late block holds it back, an early one moves it on), so rows are paced
+    by the samples the card has delivered, not by the host clock it drifts from; once the input ends, the host clock
+    from the last block (the window's future still to flush)."""
 
     def __init__(self, open_stream: Callable, clock: Clock, stop: threading.Event | None = None,
                  blocksize: int | None = None) -> None:
         self.clock, self.stop = clock, stop or threading.Event()
         self.blocks: queue.Queue = queue.Queue()
-        self.t0: float | None = None
+        self.t0: float | None = None  # the first block's arrival less its length
         self.overflows = 0
+        self.received, self.block = 0, 0  # samples the callback has had; the last block's
+        self.arrivals: deque = deque(maxlen=ARRIVALS_KEPT)  # (samples received, host time) after each block
+        self._lock = threading.Lock()
         size = {} if blocksize is None else {"blocksize": blocksize}
         self.stream = open_stream(samplerate=SAMPLE_RATE, channels=1, dtype="float32", callback=self._callback, **size)
         self._done = getattr(self.stream, "done", None)  # the file-backed stand-in says when its file has played
 
     def _callback(self, indata, frames, time_info, status) -> None:
+        now = self.clock.now()
         self.overflows += bool(getattr(status, "input_overflow", False))
-        self.blocks.put((np.array(indata[:, 0], np.float32), self.clock.now()))
+        with self._lock:
+            if self.t0 is None:
+                self.t0 = now - frames / SAMPLE_RATE
+            self.received, self.block = self.received + frames, frames
+            self.arrivals.append((self.received, now))
+        self.blocks.put((np.array(indata[:, 0], np.float32), now))
+
+    def _ended(self) -> bool:
+        return self.stop.is_set() or (self._done is not None and self._done.is_set())
+
+    def host_time(self, audio_s: float) -> float:
+        """When the card's clock reads (or read) `audio_s` seconds of samples: on its way there from the block before
+        the first that reached it, at most at that block's arrival; past the last block, up to one more block on (any
+        distance once the input ended); inf while that waits for samples still to come."""
+        with self._lock:
+            if not self.arrivals:
+                return math.inf
+            n, k = audio_s * SAMPLE_RATE, len(self.arrivals)
+            while k > 1 and self.arrivals[k - 2][0] >= n:  # the first kept block whose samples reach n
+                k -= 1
+            got, at = self.arrivals[k - 1]
+            if got >= n:
+                if k == 1:
+                    return at - (got - n) / SAMPLE_RATE
+                before, since = self.arrivals[k - 2]
+                size = before - (self.arrivals[k - 3][0] if k > 2 else 0)  # the clock ran on at most this far
+                return min(since + (n - before) / SAMPLE_RATE, at) if n - before <= size else at
+            ahead = (n - got) / SAMPLE_RATE
+            return at + ahead if ahead <= self.block / SAMPLE_RATE or self._ended() else math.inf
+
+    def delivered(self) -> int:
+        """Samples the card has delivered so far."""
+        with self._lock:
+            return self.received
 
     def start(self) -> None:
         """Start the input stream; RuntimeError in one line when the device will not start."""
@@ -162,7 +215,7 @@ class MicAudio:
         """The next block, whether the input ended (stop set, or the source done) and when it came; None when none
         came by `until`."""
         while True:
-            ended = self.stop.is_set() or (self._done is not None and self._done.is_set())
+            ended = self._ended()
             try:
                 block, arrived = self.blocks.get(timeout=0 if ended else min(self.clock.real_s(until - self.clock.now()), 0.1))
             except queue.Empty:
@@ -171,8 +224,6 @@ class MicAudio:
                 if self.clock.now() >= until:
                     return None
                 continue
-            if self.t0 is None:
-                self.t0 = arrived - len(block) / SAMPLE_RATE
             return block, False, arrived
 
     def close(self) -> None:
@@ -242,9 +293,9 @@ class Upsampler:
 
 
 def lead_s(streamer: Streamer, chunk: int, margin: float) -> float:
-    """Seconds from a row's own time to its packet being due: the audio it needs after that time (the window's
-    future, the deltas' and the spectrum's reach), the next frame for an odd row, one chunk, and `margin`."""
-    future = ((streamer.edge + streamer.ahead) * SAMPLES_PER_FRAME + streamer.reach) / SAMPLE_RATE
+    """Seconds from a row's own time to its packet being due: the audio it needs after that time (the model's window
+    future, the deltas' reach and the analysis window's), the next frame for an odd row, one chunk, and `margin`."""
+    future = ((streamer.edge + streamer.ahead) * SAMPLES_PER_FRAME + streamer.needs) / SAMPLE_RATE
     return future + 1 / FPS + chunk / SAMPLE_RATE + margin
 
 
@@ -268,6 +319,7 @@ class StreamLog:
     due: list[float] = field(default_factory=list)
     sent: list[float] = field(default_factory=list)
     came_in: list[float] = field(default_factory=list)
+    samples: list[int] = field(default_factory=list)  # samples the source had delivered when the row was sent
     values: list[np.ndarray] = field(default_factory=list)  # packet-order values, kept when asked (-o, the tests)
     frames30: list[np.ndarray] = field(default_factory=list)  # the model's 30 FPS frames, kept when asked
     push_s: list[float] = field(default_factory=list)  # compute time of each chunk (features, network, rows)
@@ -294,8 +346,9 @@ class _Pacer:
         self.pending: deque = deque()  # (row number, packet values, when its chunk came in)
 
     def due(self) -> float:
-        """When the next row is due (inf when none waits)."""
-        return self.source.t0 + self.pending[0][0] / FPS + self.lead if self.pending else math.inf
+        """When the next row is due: when the audio clock reads its time plus the lead (inf when none waits, or
+        while the audio that moves the clock there is still to come)."""
+        return self.source.host_time(self.pending[0][0] / FPS + self.lead) if self.pending else math.inf
 
     def send_due(self) -> None:
         """Send every row whose time has come, in order."""
@@ -303,6 +356,7 @@ class _Pacer:
             m, values, t_in = self.pending.popleft()
             self.sender.send(m, values)
             self.log.add(m, t_due, self.clock.now(), t_in)
+            self.log.samples.append(self.source.delivered())
             if self.keep:
                 self.log.values.append(values)
         self.log.errors, self.log.first_error = self.sender.errors, self.sender.first_error
@@ -314,7 +368,8 @@ class _Pacer:
         job = pool.submit(work)
         while not job.done():
             self.send_due()
-            self.clock.wait(job, self.due())
+            until = self.due()
+            self.clock.wait(job, until if until < math.inf else self.clock.now() + POLL_S)
         frames, m, rows = job.result()
         self.log.push_s.append(self.clock.now() - t0)
         self.pending.extend(zip(m.tolist(), packet_values(rows), [t_in] * len(m)))

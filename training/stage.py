@@ -13,7 +13,7 @@ import numpy as np
 from dataset.shards.loader import TakeArrays, load_takes, read_manifest, shards_key
 
 from .items import parse_item, profile, take_cache
-from .trainer import TrainConfig, config, mean_pose, settings_key, train
+from .trainer import TrainConfig, config, mean_pose, recorded, settings_key, train
 
 __all__ = ["actor_subsets", "fit_item", "parse_item", "profile", "run"]
 
@@ -147,7 +147,7 @@ def _gains(cfg: TrainConfig, folder: Path, train_takes: list[TakeArrays], val_ta
     from .trainer import predict_takes
 
     a = Animator.load(folder / "best.pt")
-    preds = predict_takes(a.net, inputs(val_takes, a.kind), a.mean, a.std, window=cfg.window)
+    preds = predict_takes(a.net, inputs(val_takes, a.kind), a.mean, a.std, window=cfg.window, future=a.future)
     mean = mean_pose(train_takes)
     gains = fit_gains([np.clip(p[t.valid], 0, 1) for p, t in zip(preds, val_takes)],
                       [t.targets[t.valid] / 100.0 for t in val_takes], [t.mask[t.valid] for t in val_takes], mean)
@@ -202,14 +202,12 @@ class _Plan:
 
 def _combine(folders: list[Path], select: Path, out: Path, cfg: TrainConfig) -> Path:
     """One checkpoint holding every member (an Ensemble's state), with the selection run's curves."""
-    from dataclasses import asdict
-
     from . import checkpoint as ckpt
 
     records = [ckpt.load(f / "best.pt") for f in folders]
     record = dict(records[0])
     record["model"] = {f"members.{i}.{k}": v for i, r in enumerate(records) for k, v in r["model"].items()}
-    record.update(members=len(records), config=asdict(cfg), history=ckpt.load(select / "best.pt")["history"])
+    record.update(members=len(records), config=recorded(cfg), history=ckpt.load(select / "best.pt")["history"])
     record.pop("optimizer", None)
     out.mkdir(parents=True, exist_ok=True)
     for name in ("best.pt", "last.pt"):

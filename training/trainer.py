@@ -15,7 +15,7 @@ import torch
 from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
-from .inputs import inputs, window
+from .inputs import future, inputs, window
 from .losses import total_loss
 from .models.nets import build
 
@@ -40,7 +40,8 @@ class TrainConfig:
     input_noise: float = 0.0  # std of Gaussian noise added to the standardised features while training
     active_std: float = -1.0  # >= 0: channels whose training std (0-1 scale) is at most this output their mean, unlearnt
     output_init: str = "none"  # "mean": the last layer's bias starts at the training mean pose
-    window: int = 64  # feature frames per input window (the paper's 64, about 2.13 s), centred on the frame
+    window: int = 64  # feature frames per input window (the paper's 64, about 2.13 s), centred unless window_future
+    window_future: int | None = None  # of them, after its frame (null: centred, the paper's; 0: low latency, see streaming)
     refit: bool = False  # after early stopping, train afresh on train + validation takes for the chosen epochs
     ensemble: int = 1  # networks trained alike from seeds seed, seed + 1, ...; the model averages them
     attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
@@ -50,7 +51,8 @@ class TrainConfig:
 DEFAULT_HIDDEN = {"facegood": 150}  # sizes of kinds whose item name may omit it (FACEGOOD's dense layer)
 
 
-LATER_FIELDS = ("w_vel", "w_spread")  # TrainConfig fields added after checkpoints were first written
+LATER_FIELDS = ("w_vel", "w_spread", "window_future")  # TrainConfig fields added after checkpoints were first written
+SET_ONLY = ("window_future",)  # fields a checkpoint records only when set: a model of their default is written as before
 
 
 def settings_key(config: dict) -> dict:
@@ -60,13 +62,21 @@ def settings_key(config: dict) -> dict:
     return {k: v for k, v in config.items() if not (k in LATER_FIELDS and v == defaults[k])}
 
 
+def recorded(cfg: TrainConfig) -> dict:
+    """A TrainConfig as a checkpoint records it: its fields, those of SET_ONLY only when set."""
+    return {k: v for k, v in asdict(cfg).items() if not (k in SET_ONLY and v is None)}
+
+
 def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     """A TrainConfig for a network kind and size from a profile's settings (keys that are not its fields are ignored;
-    a kind with a window of its own, training/inputs.py, keeps it whatever the settings say)."""
+    a kind with a window of its own, training/inputs.py, keeps it whatever the settings say); ValueError in one line
+    when window_future does not fit that window."""
     known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
     cfg = TrainConfig(model=kind, hidden=hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden),
                       **{k: v for k, v in settings.items() if k in known})
-    return replace(cfg, window=window(kind, cfg.window))
+    cfg = replace(cfg, window=window(kind, cfg.window))
+    future(kind, cfg.window, cfg.window_future)
+    return cfg
 
 
 def mean_pose(takes: list[TakeArrays]) -> np.ndarray:
@@ -81,14 +91,15 @@ def feature_stats(takes: list[TakeArrays]) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def predict_takes(net: torch.nn.Module, takes: list[TakeArrays], mean: torch.Tensor, std: torch.Tensor,
-                  batch: int = 512, window: int = 64) -> list[np.ndarray]:
-    """(frames, channels) predictions on the 0-1 scale for every frame of each take."""
+                  batch: int = 512, window: int = 64, future: int | None = None) -> list[np.ndarray]:
+    """(frames, channels) predictions on the 0-1 scale for every frame of each take (windows with `future` frames
+    after their frame; None: centred)."""
     net.eval()
     out = []
     dev = mean.device
     with torch.no_grad():
         for t in takes:
-            ds = FrameWindows([t], window=window, only_valid=False)
+            ds = FrameWindows([t], window=window, only_valid=False, future=future)
             preds = []
             for lo in range(0, len(ds), batch):
                 x, _, _ = ds.__getitems__(list(range(lo, min(lo + batch, len(ds)))))
@@ -112,11 +123,12 @@ def rmse(preds: list[np.ndarray], takes: list[TakeArrays], channels: np.ndarray 
     return math.sqrt(se / n) if n else float("nan")
 
 
-def _with_window(meta: dict | None, window: int) -> dict:
-    """The checkpoint's metadata, its feature params saying the window the network reads."""
+def _with_window(meta: dict | None, window: int, future: int | None = None) -> dict:
+    """The checkpoint's metadata, its feature params saying the window the network reads (and its future, when set)."""
     meta = dict(meta or {})
     if "features" in meta:
-        meta["features"] = {**meta["features"], "window_frames": window}
+        meta["features"] = {**meta["features"], "window_frames": window,
+                            **({} if future is None else {"window_future": future})}
     return meta
 
 
@@ -179,7 +191,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
         torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
     width = train_takes[0].targets.shape[1]
-    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout, cfg.window, cfg.attention_std)
+    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout, cfg.window, cfg.attention_std, future=cfg.window_future)
     mean, std = feature_stats(train_takes)
     pose, fixed = target_prior(train_takes, cfg.active_std)
     net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
@@ -199,7 +211,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
     model = net
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, window=cfg.window, seed=cfg.seed)
+    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, window=cfg.window, seed=cfg.seed, future=cfg.window_future)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
     recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
@@ -250,9 +262,10 @@ def _save_epoch(run: _Run, epoch: int, losses: list[float], val: float, has_val:
     if improved:
         state["best_val"], state["best_epoch"] = float(val), epoch + 1
     cpu_state = {k: v.detach().cpu() for k, v in run.net.state_dict().items()}
-    record = {"config": asdict(run.cfg), "kind": run.cfg.model, "model": cpu_state, "optimizer": run.opt.state_dict(),
+    record = {"config": recorded(run.cfg), "kind": run.cfg.model, "model": cpu_state, "optimizer": run.opt.state_dict(),
               "rng": torch.get_rng_state(), "feat_mean": run.mean, "feat_std": run.std,
-              "recorded": torch.from_numpy(run.recorded), **_with_window(meta, run.cfg.window), **state}
+              "recorded": torch.from_numpy(run.recorded), **_with_window(meta, run.cfg.window, run.cfg.window_future),
+              **state}
     if run.rank == 0:
         ckpt.save(out / "last.pt", record)
         if improved:
@@ -273,6 +286,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
     cfg = replace(cfg, window=window(cfg.model, cfg.window))
+    future(cfg.model, cfg.window, cfg.window_future)
     run = _setup(cfg, train_takes, out / "last.pt", log)
     state = run.state
     t_start = time.monotonic()
@@ -284,8 +298,8 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
             break
         epoch = state["epoch"]
         losses, n_windows, t0, total_steps = _run_epoch(run, epoch, progress)
-        val = (rmse(predict_takes(run.net, val_takes, run.mean_d, run.std_d, window=cfg.window), val_takes)
-               if val_takes else float(np.mean(losses)))
+        val = (rmse(predict_takes(run.net, val_takes, run.mean_d, run.std_d, window=cfg.window,
+                                  future=cfg.window_future), val_takes) if val_takes else float(np.mean(losses)))
         improved = _save_epoch(run, epoch, losses, val, bool(val_takes), keep_last, out, meta)
         rate = n_windows / max(time.monotonic() - t0, 1e-9)
         if progress and run.rank == 0:

@@ -152,13 +152,26 @@ def mfcc(audio: np.ndarray, n_frames: int, p: FeatureParams = FeatureParams(), s
     return with_deltas(cepstra(mel_power(audio, n_frames, p, sr), p), p).astype(dtype)
 
 
-def pad_for_windows(features: np.ndarray, window: int = 64) -> np.ndarray:
-    """A take's features with its edge frames repeated, so that the window of frame k is rows [k, k + window)."""
-    half = window // 2
-    return np.pad(features, ((half, window - half - 1), (0, 0)), mode="edge")
+def window_reach(window: int, future: int | None = None) -> tuple[int, int]:
+    """(frames before, frames after) a frame in its window of `window` frames with `future` of them after it (None:
+    centred, the paper's: window // 2 before); ValueError naming window_future when it does not fit the window."""
+    if future is None:
+        return window // 2, window - window // 2 - 1
+    if isinstance(future, bool) or not isinstance(future, int) or not 0 <= future < window:
+        raise ValueError(f"window_future {future!r}: a window of {window} frames holds 0 to {window - 1} frames after "
+                         f"its own (null: centred, {window - window // 2 - 1})")
+    return window - 1 - future, future
 
 
-def windows(features: np.ndarray, p: FeatureParams = FeatureParams()) -> np.ndarray:
-    """(n_frames, window_frames, dim) zero-copy view: the window centred on each frame, edges padded by repetition."""
-    padded = pad_for_windows(features, p.window_frames)
+def pad_for_windows(features: np.ndarray, window: int = 64, future: int | None = None) -> np.ndarray:
+    """A take's features with its edge frames repeated, so that the window of frame k is rows [k, k + window): the
+    take's rows [k - (window - 1 - future), k + future] (centred when `future` is None)."""
+    past, ahead = window_reach(window, future)
+    return np.pad(features, ((past, ahead), (0, 0)), mode="edge")
+
+
+def windows(features: np.ndarray, p: FeatureParams = FeatureParams(), future: int | None = None) -> np.ndarray:
+    """(n_frames, window_frames, dim) zero-copy view: each frame's window with `future` frames after it (None:
+    centred), edges padded by repetition."""
+    padded = pad_for_windows(features, p.window_frames, future)
     return np.lib.stride_tricks.sliding_window_view(padded, p.window_frames, axis=0).transpose(0, 2, 1)

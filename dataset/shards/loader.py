@@ -18,7 +18,7 @@ from capture.records import read_json
 from dag import credentials
 from dag.errors import InputError, show
 
-from dataset.features.mfcc import pad_for_windows
+from dataset.features.mfcc import pad_for_windows, window_reach
 from dataset.shards.remote import LAYOUT, LAYOUT_FIELD, object_key
 from dataset.features.lpc import LPC_DIM
 from dataset.schema import SHARD_VERSION, SHARD_VERSIONS_READ, matrix
@@ -44,11 +44,15 @@ class TakeArrays:
     padded: np.ndarray | None = None  # features padded for 64-frame windows, when loaded from a cache (features: a view)
     lpc: np.ndarray | None = None  # (n, 128) float32 FACEGOOD-style LPC (dataset/features/lpc.py); None: the shard has no lpc column
 
-    def padded_for(self, window: int) -> np.ndarray:
-        """The features padded for windows of `window` frames (the cached array when it fits, else a copy)."""
-        if self.padded is not None and window == CACHE_WINDOW:
-            return self.padded
-        return pad_for_windows(self.features, window)
+    def padded_for(self, window: int, future: int | None = None) -> np.ndarray:
+        """The features padded for windows of `window` frames with `future` after their frame (None: centred): the
+        cached array when its padding holds them (a view of it), else a copy."""
+        past, ahead = window_reach(window, future)
+        cached_past, cached_ahead = window_reach(CACHE_WINDOW)
+        if self.padded is not None and past <= cached_past and ahead <= cached_ahead:
+            lo = cached_past - past  # edge rows repeated: any fewer of them are a slice of the cached padding
+            return self.padded if lo == 0 and ahead == cached_ahead else self.padded[lo: lo + len(self.valid) + window - 1]
+        return pad_for_windows(self.features, window, future)
 
 
 def is_remote(root) -> bool:
@@ -357,9 +361,11 @@ def _mapped(folder: Path, i: int, lpc: bool = False) -> dict[str, np.ndarray]:
 
 
 class FrameWindows(Dataset):
-    """(window (64, dim), targets (channels,) in 0-1, mask (channels,)) per valid frame; `__getitems__` serves batches."""
+    """(window (64, dim), targets (channels,) in 0-1, mask (channels,)) per valid frame, the window holding `future`
+    frames after the frame (None: centred); `__getitems__` serves batches."""
 
-    def __init__(self, takes: list[TakeArrays], window: int = 64, only_valid: bool = True) -> None:
+    def __init__(self, takes: list[TakeArrays], window: int = 64, only_valid: bool = True,
+                 future: int | None = None) -> None:
         self.window = window
         check_one_rig(takes)
         dim = takes[0].features.shape[1] if takes else 0
@@ -367,7 +373,7 @@ class FrameWindows(Dataset):
         padded, starts, rows = [], [], []
         offset = row0 = 0
         for t in takes:
-            padded.append(t.padded_for(window))
+            padded.append(t.padded_for(window, future))
             idx = np.flatnonzero(t.valid) if only_valid else np.arange(len(t.valid))
             starts.append(offset + idx)  # window of frame k starts at k in the take's padded block
             rows.append(row0 + idx)
@@ -419,12 +425,13 @@ def collate_batch(batch):
 class ContiguousRuns(IterableDataset):
     """Runs of `run_length` consecutive frames of one take, for losses between adjacent frames.
 
-    Each item is (windows (R, 64, dim), targets (R, channels), mask (R, channels), valid (R,)). Takes are shared out
-    between DataLoader workers; the order is shuffled per epoch from `seed` and `epoch`.
+    Each item is (windows (R, 64, dim), targets (R, channels), mask (R, channels), valid (R,)), each window holding
+    `future` frames after its frame (None: centred). Takes are shared out between DataLoader workers; the order is
+    shuffled per epoch from `seed` and `epoch`.
     """
 
     def __init__(self, takes: list[TakeArrays], run_length: int = 32, window: int = 64, shuffle: bool = True,
-                 seed: int = 0) -> None:
+                 seed: int = 0, future: int | None = None) -> None:
         check_one_rig(takes)
         self.takes = takes
         self.run_length = run_length
@@ -433,7 +440,7 @@ class ContiguousRuns(IterableDataset):
         self.seed = seed
         self.epoch = 0
         self.rank, self.world = 0, 1
-        self.padded = [torch.from_numpy(t.padded_for(window)) for t in takes]
+        self.padded = [torch.from_numpy(t.padded_for(window, future)) for t in takes]
 
     def set_epoch(self, epoch: int) -> None:
         """Change the shuffle order."""
