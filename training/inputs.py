@@ -44,7 +44,7 @@ def window(kind: str, configured: int) -> int:
     return source(kind).window or configured
 
 
-def future(kind: str, window: int, frames: int | None) -> tuple[int, int]:
+def reach(kind: str, window: int, frames: int | None) -> tuple[int, int]:
     """(frames before, frames after) the frame in a kind's window of `window` frames with `frames` of future (None:
     centred); WindowError in one line naming window_future when the window cannot hold it."""
     try:

@@ -15,7 +15,7 @@ import torch
 from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
-from .inputs import future, inputs, window
+from .inputs import inputs, reach, window
 from .losses import total_loss
 from .models.nets import build
 
@@ -75,7 +75,7 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     cfg = TrainConfig(model=kind, hidden=hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden),
                       **{k: v for k, v in settings.items() if k in known})
     cfg = replace(cfg, window=window(kind, cfg.window))
-    future(kind, cfg.window, cfg.window_future)
+    reach(kind, cfg.window, cfg.window_future)
     return cfg
 
 
@@ -286,7 +286,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
     cfg = replace(cfg, window=window(cfg.model, cfg.window))
-    future(cfg.model, cfg.window, cfg.window_future)
+    reach(cfg.model, cfg.window, cfg.window_future)
     run = _setup(cfg, train_takes, out / "last.pt", log)
     state = run.state
     t_start = time.monotonic()
