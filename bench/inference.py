@@ -132,13 +132,13 @@ def precision_cost(ws: Path) -> None:
         if not takes:
             continue
         q = torch.ao.quantization.quantize_dynamic(a.net, {torch.nn.LSTM, torch.nn.Linear}, dtype=torch.qint8)
-        fp32 = rmse(predict_takes(a.net, takes, a.mean, a.std, window=a.params.window_frames), takes)
+        fp32 = rmse(predict_takes(a.net, takes, a.mean, a.std, window=a.params.window_frames, future=a.future), takes)
         bf16 = float("nan")  # not measurable where this CPU cannot run a bf16 LSTM (said once, in options())
         if not bf16_unsupported("cpu"):
             with torch.autocast("cpu", dtype=torch.bfloat16):
-                bf16 = rmse([p.astype(np.float32) for p in predict_takes(a.net, takes, a.mean, a.std,
-                                                                         window=a.params.window_frames)], takes)
-        int8 = rmse(predict_takes(q, takes, a.mean, a.std, window=a.params.window_frames), takes)
+                bf16 = rmse([p.astype(np.float32) for p in predict_takes(
+                    a.net, takes, a.mean, a.std, window=a.params.window_frames, future=a.future)], takes)
+        int8 = rmse(predict_takes(q, takes, a.mean, a.std, window=a.params.window_frames, future=a.future), takes)
         print(f"{actor}/{model_dir.name:<16} {','.join(subsets):<12} {fp32:.5f}  {bf16:.5f} ({bf16 - fp32:+.5f})  "
               f"{int8:.5f} ({int8 - fp32:+.5f})")
 

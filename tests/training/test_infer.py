@@ -69,7 +69,7 @@ def test_streaming_equals_offline(checkpoint, speech):
     streamed = np.concatenate([p for p in parts if len(p)])
     assert streamed.shape == offline.shape
     assert np.abs(streamed - offline).max() < 1e-3  # 0-100 units
-    assert s.lookahead_frames / 30 == pytest.approx(1.2, abs=0.05)  # the window's 1.067 s of future + deltas
+    assert s.lookahead_frames / 30 == pytest.approx(1.2, abs=0.05)  # the window's 31 frames of future + the deltas' 4 + the analysis window's 1
     assert s.spectra == len(offline)  # features computed incrementally: each frame's spectrum once
 
 
