@@ -11,6 +11,9 @@ from typing import Any
 from dag.errors import InputError
 
 SCHEMA_VERSION = 3  # 2: rig and split fields (version 1 read as faceshift51, unpinned); 3: solver_time_shift_s (older: 0)
+# sources recorded by a rig: their `frame` is a camera's sequence number (its period is fitted) and they record an
+# audio clock
+RIG_SOURCES = ("capture", "replay", "simulate")
 SUBSETS = ("F1", "F2", "F3", "F4", "M1", "M2")  # the subsets the synthetic performer can play
 SPLITS = ("train", "validation", "test")
 

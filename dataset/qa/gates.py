@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from capture.session import RIG_SOURCES
 from dag.errors import InputError
-from dataset.sync.timing import RIG_SOURCES
 
 VERSION = 1
 

@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from capture.session import Session
+from capture.session import RIG_SOURCES, Session
 
 from dataset.rates import FPS, SAMPLE_RATE
 from dataset.sync import timing as sync
@@ -122,7 +122,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         offset_s=float(a0 - grid_t[0]), residual_s=est.residual_s, corrected=corrected,
         confidence_r=round(est.peak_r, 4), confidence_z=round(est.z_score, 2), audio_rate_nominal=int(rate),
         audio_rate_fitted=float(rate_true), audio_drift_ppm=round((rate_true / rate - 1) * 1e6, 2),
-        video_drift_ppm=round((1 / (period * FPS) - 1) * 1e6, 2) if session.source in sync.RIG_SOURCES else 0.0,
+        video_drift_ppm=round((1 / (period * FPS) - 1) * 1e6, 2) if session.source in RIG_SOURCES else 0.0,
         clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
         placement=session.audio.placement if source != AUDIO_CLOCK else "",

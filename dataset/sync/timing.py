@@ -8,9 +8,6 @@ import numpy as np
 
 from dataset.rates import FPS, SAMPLE_RATE, SAMPLES_PER_FRAME
 
-# sessions recorded by a rig: their `frame` is a camera's sequence number (its period is fitted) and they record an audio clock
-RIG_SOURCES = ("capture", "replay", "simulate")
-
 
 def fit_clock(samples: np.ndarray, times: np.ndarray) -> tuple[float, float]:
     """Capture time of sample 0 and the true sample rate, from (sample index, host time) stamps.
