@@ -192,8 +192,8 @@ def csv_seconds(frame: int, sub_frame: float, rate_num: int, rate_den: int) -> f
 
 
 def unwrap_days(seconds: np.ndarray) -> np.ndarray:
-    """Seconds of day of a take's rows in order, made to run on across midnight as import reads a CSV's Timecode
-    (dataset.ingest.importer.parse_timecode): each drop of more than half a day starts the next day."""
+    """Seconds of day of a take's rows in order, made to run on across midnight (import reads a CSV's Timecode with
+    it, dataset.ingest.importer.parse_timecode): each drop of more than half a day starts the next day."""
     t = np.asarray(seconds, np.float64)
     return t + 86400.0 * np.cumsum(np.r_[0, np.diff(t) < -43200])
 

@@ -12,6 +12,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from capture.livelink_proto import unwrap_days
 from capture.rigs import Rig, builtin
 from dag.errors import show
 
@@ -133,9 +134,7 @@ def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
         parts[i] = [float(g) for g in m.groups()]
     if fps <= 0:
         fps = 60.0 if parts[:, 3].max() >= 30 else 30.0
-    t = parts[:, 0] * 3600 + parts[:, 1] * 60 + parts[:, 2] + parts[:, 3] / fps
-    wraps = np.cumsum(np.r_[0, np.diff(t) < -43200])
-    return t + wraps * 86400.0
+    return unwrap_days(parts[:, 0] * 3600 + parts[:, 1] * 60 + parts[:, 2] + parts[:, 3] / fps)
 
 
 def _locate(path: Path, ncols: int, header: list[str], message: str) -> ImportError_:
