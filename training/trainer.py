@@ -72,10 +72,15 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     a kind with a window of its own, training/inputs.py, keeps it whatever the settings say); ValueError in one line
     when window_future does not fit that window."""
     known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
-    cfg = TrainConfig(model=kind, hidden=hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden),
-                      **{k: v for k, v in settings.items() if k in known})
-    cfg = replace(cfg, window=window(kind, cfg.window))
-    reach(kind, cfg.window, cfg.window_future)
+    size = hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden)
+    return _kind_window(TrainConfig(model=kind, hidden=size, **{k: v for k, v in settings.items() if k in known}))
+
+
+def _kind_window(cfg: TrainConfig) -> TrainConfig:
+    """The config with the window its kind reads (training/inputs.py); ValueError in one line when window_future does
+    not fit it."""
+    cfg = replace(cfg, window=window(cfg.model, cfg.window))
+    reach(cfg.model, cfg.window, cfg.window_future)
     return cfg
 
 
@@ -285,8 +290,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
-    cfg = replace(cfg, window=window(cfg.model, cfg.window))
-    reach(cfg.model, cfg.window, cfg.window_future)
+    cfg = _kind_window(cfg)
     run = _setup(cfg, train_takes, out / "last.pt", log)
     state = run.state
     t_start = time.monotonic()

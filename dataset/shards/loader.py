@@ -51,7 +51,7 @@ class TakeArrays:
         cached_past, cached_ahead = window_reach(CACHE_WINDOW)
         if self.padded is not None and past <= cached_past and ahead <= cached_ahead:
             lo = cached_past - past  # edge rows repeated: any fewer of them are a slice of the cached padding
-            return self.padded if lo == 0 and ahead == cached_ahead else self.padded[lo: lo + len(self.valid) + window - 1]
+            return self.padded[lo: lo + len(self.valid) + window - 1]
         return pad_for_windows(self.features, window, future)
 
 
