@@ -23,6 +23,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -98,10 +99,20 @@ class Receiver(threading.Thread):
             self.frames.append(P.decode(data).frame)
 
 
-def one(hidden: int, audio: np.ndarray) -> dict:
-    """Stream `audio` in real time with a model of `hidden`; its figures."""
-    a = animator(hidden)
-    threads = {f"window_ms_{t}_threads": round(window_ms(a, t, r), 3) for t, r in ((2, 5), (1, 20))}
+@dataclass
+class Played:
+    """One real-time stream to a Receiver: the stream's log, the receiver, the audio source and the pacing used."""
+
+    log: L.StreamLog
+    rx: Receiver
+    source: L.FileAudio
+    streamer: Streamer
+    margin: float
+    lead: float
+
+
+def play(a: Animator, audio: np.ndarray) -> Played:
+    """Stream `audio` in real time from `a` to a Receiver on 127.0.0.1 along the CLI's path (one torch thread)."""
     torch.set_num_threads(1)  # as the CLI streams
     rx = Receiver()
     rx.start()
@@ -113,6 +124,15 @@ def one(hidden: int, audio: np.ndarray) -> dict:
     time.sleep(0.3)
     rx.stop.set()
     rx.join()
+    return Played(log, rx, source, s, margin, lead)
+
+
+def one(hidden: int, audio: np.ndarray) -> dict:
+    """Stream `audio` in real time with a model of `hidden`; its figures."""
+    a = animator(hidden)
+    threads = {f"window_ms_{t}_threads": round(window_ms(a, t, r), 3) for t, r in ((2, 5), (1, 20))}
+    run = play(a, audio)
+    log, rx, source, s, margin, lead = run.log, run.rx, run.source, run.streamer, run.margin, run.lead
     f = L.figures(log)
     sent = np.asarray(log.sent)
     gaps = 1000 * np.diff(sent)

@@ -44,7 +44,7 @@ from capture.rigs import builtin  # noqa: E402
 from dataset.features.mfcc import FeatureParams, with_deltas  # noqa: E402
 from dataset.rates import SAMPLE_RATE  # noqa: E402
 from training import livelink_stream as L  # noqa: E402
-from training.infer import Animator, Streamer  # noqa: E402
+from training.infer import Animator  # noqa: E402
 from training.models.nets import build  # noqa: E402
 
 SETTINGS = {  # name: (window future (None: centred, the paper's), deltas, delta width)
@@ -56,7 +56,6 @@ SETTINGS = {  # name: (window future (None: centred, the paper's), deltas, delta
     "future 0, no deltas": (0, 0, 9),
 }
 WINDOW, HIDDEN = 64, 32
-CHUNK = int(L.CHUNK_MS / 1000 * SAMPLE_RATE)
 
 
 def animator(future: int | None, params: FeatureParams) -> Animator:
@@ -69,20 +68,10 @@ def animator(future: int | None, params: FeatureParams) -> Animator:
 
 def stream(future: int | None, params: FeatureParams, audio: np.ndarray) -> dict:
     """Stream `audio` in real time; the end-to-end latency at the receiver, the rate and the jitter."""
-    from livelink_stream import Receiver
+    from livelink_stream import play
 
-    a = animator(future, params)
-    torch.set_num_threads(1)  # as the CLI streams
-    rx = Receiver()
-    rx.start()
-    clock, s = L.Clock(), Streamer(a)
-    margin = L.margin_s(a, CHUNK)
-    lead = L.lead_s(s, CHUNK, margin)
-    source = L.FileAudio(audio, clock, CHUNK)
-    log = L.stream(s, source, L.Sender("127.0.0.1", rx.port), clock, lead)
-    time.sleep(0.3)
-    rx.stop.set()
-    rx.join()
+    run = play(animator(future, params), audio)
+    log, rx, source, s, margin, lead = run.log, run.rx, run.source, run.streamer, run.margin, run.lead
     f = L.figures(log)
     arrived, frames = np.asarray(rx.arrived), np.asarray(rx.frames)
     e2e = 1000 * (arrived - (source.t0 + frames / L.FPS))  # a row's own sample played -> its packet received
