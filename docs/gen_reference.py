@@ -357,7 +357,7 @@ RMSE_KEYS = {
     "table1_real": "the real table in the paper's rows",
     "per_channel": "per model, set and channel that moves (truth std > 0.01): RMSE",
     "motion": "per model, set and channel: Pearson r, std ratio and p99 ratio of prediction over truth",
-    "motion_summary": "per model and set: the medians of `motion` over channels whose truth std > 0.05",
+    "motion_summary": "per model and set: the medians of `motion` over the lower-face (mouth) channels whose truth std > 0.05",
     "external": "sets whose actor has no model (the Live Link take): scored by models sharing channels with their rig",
     "subsets": "the shards manifest's `subsets`",
     "splits": "the shards manifest's `splits`",

@@ -24,8 +24,11 @@ def mean_pose_rmse(train_takes: list[TakeArrays], held: list[TakeArrays]) -> flo
 
 
 def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeArrays], work: Path,
-               on_epoch: Callable[[int, float], None] | None = None) -> dict:
-    """Train for cfg.epochs (no early stopping: the held-out fold chooses nothing) and score the last epoch."""
+               on_epoch: Callable[[int, float], None] | None = None,
+               keep: dict[str, np.ndarray] | None = None) -> dict:
+    """Train for cfg.epochs (no early stopping: the held-out fold chooses nothing) and score the last epoch.
+
+    With `keep`, the last epoch's predictions of the held-out takes go into it by take id."""
     base = mean_pose_rmse(train_takes, held)
 
     def progress(event: dict) -> None:
@@ -34,26 +37,73 @@ def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeA
 
     summary = train(cfg, train_takes, held, work, progress=progress, log=lambda _msg: None, keep_last=True)
     final = float(summary["best_val"])
+    if keep is not None:
+        keep.update(zip((t.take for t in held), held_predictions(cfg, held, work / "best.pt")))
     return {"rmse": round(final, 6), "mean_pose_rmse": round(base, 6), "ratio": round(final / base, 6),
             "epochs": int(summary["epochs"]), "frames": int(sum(t.valid.sum() for t in train_takes))}
 
 
+def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path) -> list[np.ndarray]:
+    """(frames, channels) predictions on the 0-1 scale of a fold's network on its held-out takes."""
+    from dataclasses import asdict
+
+    from . import checkpoint as ckpt
+    from .inputs import inputs
+    from .models.nets import build
+    from .trainer import config, predict_takes
+
+    cfg = config(cfg.model, cfg.hidden, asdict(cfg))
+    held = inputs(held, cfg.model)
+    saved = ckpt.load(checkpoint)
+    net = build(cfg.model, held[0].features.shape[1], cfg.hidden, held[0].targets.shape[1], cfg.dropout, cfg.window,
+                cfg.attention_std, future=cfg.window_future)
+    net.load_state_dict(saved["model"])
+    return predict_takes(net, held, saved["feat_mean"], saved["feat_std"], window=cfg.window, future=cfg.window_future)
+
+
 def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[str]],
-                   on_epoch: EpochHook | None = None, on_fold: Callable[[int, dict], None] | None = None) -> dict:
-    """Scores of `cfg` over the folds: per fold, and their mean and spread of RMSE / mean-pose RMSE."""
+                   on_epoch: EpochHook | None = None, on_fold: Callable[[int, dict], None] | None = None,
+                   keep: dict[str, np.ndarray] | None = None, lower: np.ndarray | None = None) -> dict:
+    """Scores of `cfg` over the folds: per fold, and their mean and spread of RMSE / mean-pose RMSE, and the motion
+    of the out-of-fold predictions over the mouth channels `lower` (with `keep`, those predictions by take id)."""
     by_id = {t.take: t for t in takes}
     ids = [t.take for t in takes]
-    scores = []
+    scores, preds = [], ({} if keep is None else keep)
     for i, fold in enumerate(folds):
         held = [by_id[t] for t in fold]
         rest = [by_id[t] for t in without(ids, fold)]
         with tempfile.TemporaryDirectory(prefix="a2f-cv-") as tmp:
             hook = (lambda epoch, ratio, i=i: on_epoch(i, epoch, ratio)) if on_epoch else None
-            score = {"fold": i, "held_out": fold, **fold_score(cfg, rest, held, Path(tmp), hook)}
+            score = {"fold": i, "held_out": fold, **fold_score(cfg, rest, held, Path(tmp), hook, preds)}
         scores.append(score)
         if on_fold is not None:
             on_fold(i, score)
-    return summarise(scores)
+    held_all = [by_id[t] for f in folds for t in f]
+    return {**summarise(scores), "motion": take_medians([motion_of([preds[t.take]], [t], lower) for t in held_all])}
+
+
+def take_medians(per_take: list[dict]) -> dict:
+    """Each motion statistic's median over the held-out takes (a take's own figure is what a test take shows: pooled,
+    takes that move different channels would lower r), and the takes it rests on."""
+    from .motion import STATS
+
+    out = {}
+    for k in STATS:
+        vals = [m[k] for m in per_take if m.get(k) is not None]
+        out[k] = round(float(np.median(vals)), 4) if vals else None
+    return {**out, "takes": len(per_take)}
+
+
+def motion_of(preds: list[np.ndarray], takes: list[TakeArrays], lower: np.ndarray | None = None) -> dict:
+    """Medians of r, std ratio and p99 ratio over the mouth channels (`lower`, the rig's lower-face mask; None: all)
+    that move (truth std > MOTION_STD) of the takes."""
+    from . import motion
+    from .tables import MOTION_STD
+
+    width = takes[0].targets.shape[1] if takes else 0
+    per = {j: motion.channel_stats(preds, takes, j) for j in range(width)}
+    mouth = None if lower is None else {j for j in range(width) if lower[j]}
+    return motion.rounded(motion.summary(per, {j: motion.truth_std(takes, j) for j in range(width)}, MOTION_STD, mouth))
 
 
 def summarise(scores: list[dict]) -> dict:

@@ -16,7 +16,9 @@ MAX_TRIALS = 4 << 20  # a trials.csv: one short line per trial
 def _summary(cv: dict | None) -> dict | None:
     if not cv:
         return None
-    return {k: cv[k] for k in ("gain_mean", "ratio_std", "gain_min", "gain_max")} | {"folds": len(cv["folds"])}
+    motion = cv.get("motion") or {}  # out-of-fold motion medians (absent from a best.json written before them)
+    return ({k: cv[k] for k in ("gain_mean", "ratio_std", "gain_min", "gain_max")} | {"folds": len(cv["folds"])}
+            | {f"cv_{k}": motion.get(k) for k in ("r", "std_ratio")})
 
 
 def read_estimates(tuned: Path) -> dict[str, dict]:

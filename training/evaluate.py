@@ -89,7 +89,8 @@ def _score_set(model: Model, takes: list[TakeArrays], chans: np.ndarray) -> tupl
     names = {int(j): model.rig.channels[j] for j in np.flatnonzero(chans)}
     per = {c: round(rmse(preds, takes, np.eye(width, dtype=bool)[j]), 5) for j, c in names.items()}
     moves = {c: motion.channel_stats(preds, takes, j) for j, c in names.items()}
-    summary = motion.summary(moves, {c: motion.truth_std(takes, j) for j, c in names.items()}, MOTION_STD)
+    mouth = {c for j, c in names.items() if model.rig.regions[j] == "lower"}  # the rig's lower face: mouth and jaw
+    summary = motion.summary(moves, {c: motion.truth_std(takes, j) for j, c in names.items()}, MOTION_STD, mouth)
     return (round(rmse(preds, takes), 5), per, {c: motion.rounded(v) for c, v in moves.items()}, motion.rounded(summary),
             preds[0])
 
@@ -157,8 +158,8 @@ def evaluate(shards: Path, models: Path) -> tuple[dict[str, Any], dict]:
                       "(F sets record the lower face); per_channel lists the channels that move (truth std > 0.01). "
                       "motion gives, for the same channels, Pearson r between prediction and truth and the prediction's "
                       "std and 99th percentile over the truth's (a timid face has a low RMSE but ratios far below 1); "
-                      "motion_summary their medians over the channels whose truth std > 0.05 "
-                      "(all of per_channel's when none is)."}
+                      "motion_summary their medians over the lower-face (mouth and jaw) channels whose truth std > 0.05 "
+                      "(all channels above it when no lower-face one is; all of per_channel's when none is)."}
     return report, kept
 
 

@@ -10,6 +10,7 @@ from capture.records import read_json
 
 _MODEL = re.compile(r"^(?P<model>mean_pose|hmm|ridge|lstm|bilstm_attn|facegood)(?:_(?P<hidden>\d+))?$")
 _ACTOR = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+DEFAULT_HIDDEN = {"facegood": 150}  # sizes of kinds whose item name may omit it (FACEGOOD's dense layer)
 MODELS_HELP = "mean_pose, hmm, ridge, lstm_H, bilstm_attn_H, facegood (or facegood_H: its dense width)"
 
 

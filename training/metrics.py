@@ -39,8 +39,9 @@ def flatten(report: dict) -> dict[tuple[str, str, str], float]:
                     out[("motion", str(model), f"{name} {stat}")] = float(value)
     for actor, est in (report.get("estimates") or {}).items():  # the tune stage's choice and its estimate per actor
         cv = (est or {}).get("cv") or {}
-        if _number(cv.get("gain_mean")):
-            out[("tune", str(actor), "cv gain")] = float(cv["gain_mean"])
+        for key, name in (("gain_mean", "cv gain"), ("cv_r", "cv r"), ("cv_std_ratio", "cv std_ratio")):
+            if _number(cv.get(key)):
+                out[("tune", str(actor), name)] = float(cv[key])
         for key, value in sorted(((est or {}).get("settings") or {}).items()):
             if _number(value):
                 out[("tune", str(actor), str(key))] = float(value)

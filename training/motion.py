@@ -61,9 +61,12 @@ def medians(per_channel: dict[str, dict], channels: list[str]) -> dict[str, floa
     return out
 
 
-def summary(per_channel: dict[str, dict], stds: dict[str, float], threshold: float) -> dict[str, float | int | None]:
-    """Medians over the channels whose truth std is above `threshold`, or over all of them when none is."""
-    chosen = [c for c in per_channel if stds.get(c, 0.0) > threshold] or list(per_channel)
+def summary(per_channel: dict[str, dict], stds: dict[str, float], threshold: float,
+            mouth: set | None = None) -> dict[str, float | int | None]:
+    """Medians over the mouth channels whose truth std is above `threshold` (`mouth` None: every channel is), else
+    over all channels above it, else over all of them."""
+    moving = [c for c in per_channel if stds.get(c, 0.0) > threshold]
+    chosen = [c for c in moving if mouth is None or c in mouth] or moving or list(per_channel)
     return medians(per_channel, chosen)
 
 

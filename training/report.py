@@ -65,12 +65,12 @@ def _num(v: float | None) -> str:
 
 
 def motion_lines(report: dict, models: dict) -> list[str]:
-    """Per set of a table, each model's median r, std ratio and p99 ratio over the channels that move (motion_summary)."""
+    """Per set of a table, each model's median r, std ratio and p99 ratio over the mouth channels that move (motion_summary)."""
     summary = report.get("motion_summary") or {}
     rows = [(s, k) for s in _cols(models)[1:] for k in _keys(models) if s in summary.get(k, {})]
     if not rows:
         return []
-    lines = [f"### Does the face move? (medians over channels with truth std > {MOTION_STD:g})", "",
+    lines = [f"### Does the face move? (medians over the mouth channels, the rig's lower face, with truth std > {MOTION_STD:g})", "",
              "| Algorithm | Set | Median r | Std ratio | P99 ratio | Channels |", "|---" * 6 + "|"]
     for s, k in rows:
         m = summary[k][s]
@@ -117,22 +117,31 @@ def _gain(cv: dict | None) -> str:
             f"({100 * cv['gain_min']:.1f} to {100 * cv['gain_max']:.1f}, {cv['folds']} folds)")
 
 
+def _motion(cv: dict | None) -> str:
+    """The out-of-fold predictions' median r and std ratio over the moving channels."""
+    if not cv or cv.get("cv_r") is None:
+        return "-"
+    return f"{_num(cv['cv_r'])}, {_num(cv.get('cv_std_ratio'))}"
+
+
 def estimate_lines(estimates: dict) -> list[str]:
     """The tune stage's cross-validated gains below the mean pose per actor, with what they rest on."""
     if not estimates:
         return []
     lines = ["## Cross-validated estimates (tune stage: folds of each actor's non-test takes, never a test take)", "",
-             "| Actor | Network | Chosen settings | Profile's settings | Trials (pruned) | Takes | Minutes |",
-             "|---|---|---|---|---|---|---|"]
+             "| Actor | Network | Chosen settings | Their r, std ratio | Profile's settings | Trials (pruned) | Takes | Minutes |",
+             "|---|---|---|---|---|---|---|---|"]
     notes = []
     for actor, e in sorted(estimates.items()):
-        lines.append(f"| {md(actor)} | {md(e['model'])} | {_gain(e['cv'])} | {_gain(e['default_cv'])} | "
+        lines.append(f"| {md(actor)} | {md(e['model'])} | {_gain(e['cv'])} | {_motion(e['cv'])} | {_gain(e['default_cv'])} | "
                      f"{e['trials']} ({e['pruned']}) | {e['takes']} | {e['minutes']:.1f} |")
         notes += [f"- {md(actor)}: {md(w)}" for w in e["warnings"]]
         if e["fixed_by_actor"]:
             notes.append(f"- {md(actor)}: set by train.actors.{md(actor)}, not searched: {md(', '.join(sorted(e['fixed_by_actor'])))}")
     return lines + [""] + notes + ["", "The chosen settings' figure is the best of the trials, so it leans optimistic; "
-                                   "the test-take tables above are the held-out check.", ""]
+                                   "the test-take tables above are the held-out check. Their r and std ratio are "
+                                   f"medians over the mouth channels with truth std > {MOTION_STD:g} of each held-out take's "
+                                   "out-of-fold predictions, then the median over those takes.", ""]
 
 
 def markdown(report: dict) -> str:

@@ -184,7 +184,7 @@ def motion_table(report: dict, models: dict) -> str:
         cells = "".join(f'<td data-v="{_e(m.get(c) if m.get(c) is not None else "")}">'
                         f'{"-" if m.get(c) is None else _e(f"{m[c]:.4f}")}</td>' for c in ("r", "std_ratio", "p99_ratio"))
         body.append(f"<tr><td>{_e(label(k))}</td><td>{_e(s)}</td>{cells}<td>{_e(m.get('channels', '-'))}</td></tr>")
-    return (f'<p class="note">Does the face move? Medians over the channels with truth std &gt; {MOTION_STD:g}: '
+    return (f'<p class="note">Does the face move? Medians over the mouth channels (the rig&#39;s lower face) with truth std &gt; {MOTION_STD:g}: '
             "a face that does not move scores r 0 and std ratio 0, the truth's own motion 1 and 1.</p>"
             f'<table class="sortable"><thead>{head}</thead><tbody>{"".join(body)}</tbody></table>')
 
@@ -207,7 +207,9 @@ def tune_tables(report: dict) -> str:
         head = (f"<p><b>{_e(actor)}</b> ({_e(e['model'])}): {e['trials']} trial(s), {e['pruned']} pruned, over "
                 f"{e['takes']} non-test take(s), {e['minutes']:.1f} min"
                 + (f"; chosen settings {100 * cv['gain_mean']:.1f} % below the mean pose (folds {100 * cv['gain_min']:.1f} "
-                   f"to {100 * cv['gain_max']:.1f})" if cv else "; no search") + "</p>")
+                   f"to {100 * cv['gain_max']:.1f})" if cv else "; no search")
+                + (f"; out of fold, median r {cv['cv_r']:.2f} and std ratio {cv['cv_std_ratio']:.2f} over the moving mouth channels"
+                   if cv.get("cv_r") is not None and cv.get("cv_std_ratio") is not None else "") + "</p>")
         notes = "".join(f'<p class="note">{_e(w)}</p>' for w in e.get("warnings") or [])
         rows = e.get("trial_rows") or []
         table = ""

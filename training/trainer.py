@@ -16,6 +16,7 @@ from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
 from .inputs import inputs, reach, window
+from .items import DEFAULT_HIDDEN
 from .losses import total_loss
 from .models.nets import build
 
@@ -48,7 +49,6 @@ class TrainConfig:
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
 
 
-DEFAULT_HIDDEN = {"facegood": 150}  # sizes of kinds whose item name may omit it (FACEGOOD's dense layer)
 
 
 LATER_FIELDS = ("w_vel", "w_spread", "window_future")  # TrainConfig fields added after checkpoints were first written

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .folds import take_folds
-from .items import actors, parse_item, profile
+from .items import DEFAULT_HIDDEN, actors, parse_item, profile
 from .space import Dimension, parse_space, profile_point
 from .tune_table import trials_csv
 
@@ -54,16 +54,19 @@ def network(params: dict[str, Any], actor: str, model: str | None) -> tuple[str,
     listed = [model] if model else [str(m) for m in profile(params).get("models") or []]
     for name in sorted(listed, key=lambda m: not str(m).startswith("bilstm_attn")):
         _, kind, hidden = parse_item(f"{actor}/{name}")
+        if hidden is None:
+            hidden = DEFAULT_HIDDEN.get(kind)
         if hidden is not None:
             return kind, hidden
-    raise ValueError(f"params.yaml: tune.model: no network among {listed} (e.g. bilstm_attn_32)")
+    raise ValueError(f"params.yaml: tune.model: no network among {listed} (e.g. bilstm_attn_32 or facegood)")
 
 
 def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, Any]:
     return {d.name: d.suggest(trial) for d in dims if d.name not in fixed}
 
 
-def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log) -> tuple[dict, list]:
+def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log,
+           lower=None) -> tuple[dict, list]:
     """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE."""
     import optuna
 
@@ -104,7 +107,7 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
         record = {"number": trial.number, "params": chosen, "state": "pruned", "cv": None}
         results.append(record)
         try:
-            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold)
+            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold, lower=lower)
         except optuna.TrialPruned:
             log(f"trial {trial.number}: pruned after epoch {last['step']} of the first fold")
             raise
@@ -148,6 +151,19 @@ def _actor_takes(view_path: Path, actor: str):
     return sorted(takes, key=lambda t: t.take), view
 
 
+def _mouth(view_path: Path, view: dict):
+    """The lower-face (mouth and jaw) mask of the rig of the actor's subsets; None when they are on several rigs."""
+    import numpy as np
+
+    from dataset.shards.loader import read_manifest
+
+    manifest = read_manifest(view_path.parent.parent)
+    rigs = {manifest["subsets"][s]["rig"] for s in view["subsets"] if s in manifest["subsets"]}
+    if len(rigs) != 1:
+        return None
+    return np.array([r == "lower" for r in manifest["rigs"][rigs.pop()]["regions"]], bool)
+
+
 def explicit(params: dict[str, Any], actor: str) -> dict[str, Any]:
     """The actor's own settings (train.actors.ACTOR): they win over the search."""
     return dict(((params.get("train") or {}).get("actors") or {}).get(actor) or {})
@@ -175,7 +191,7 @@ def run(params: dict[str, Any], ctx) -> None:
     """Pipeline stage: search one actor's network settings by cross-validation by take."""
     actor, opts = ctx.item, options(params)
     kind, hidden = network(params, actor, opts["model"])
-    takes, _ = _actor_takes(ctx.deps[0], actor)
+    takes, view = _actor_takes(ctx.deps[0], actor)
     fixed = {k: v for k, v in explicit(params, actor).items() if any(d.name == k for d in opts["dimensions"])}
     if fixed:
         ctx.log.info("%s: train.actors.%s sets %s: not searched", actor, actor, ", ".join(sorted(fixed)))
@@ -187,7 +203,7 @@ def run(params: dict[str, Any], ctx) -> None:
         how = search
         if on_ray():
             from .tune_ray import search_on_ray as how
-        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info)
+        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(ctx.deps[0], view))
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),
                      "all set by the actor" if fixed else "empty")

@@ -55,7 +55,7 @@ split:
 tune:                       # per actor, before train: a search scored by cross-validation by take (never a test take)
   seed: 0                   # the budget (trials, folds) is the training profile's `tune` (docs/benchmarks.md: what tuning costs)
   batch: 2                  # trials suggested together; on the Ray executor they run at once (each a task on the cluster)
-  model: null               # the network searched (e.g. bilstm_attn_32); null: the profile's first; its choice serves all of the actor's networks
+  model: null               # the network searched (e.g. bilstm_attn_32 or facegood); null: the profile's first; its choice serves all of the actor's networks
   pruner: {startup_trials: 1, warmup_epochs: 3}   # a trial whose first fold is worse than the median at an epoch stops
   space:                    # TrainConfig settings and their ranges; the actor's train.actors settings are never searched
                             # (w2 is not searched: on FG's folds w2 0.1 peaked at 6.4 % below the mean pose, w2 0 at 10.0 %)

@@ -114,6 +114,15 @@ def test_summary_takes_medians_over_channels_that_move_enough_else_all():
                                                                     "channels": 4}
 
 
+def test_summary_is_over_the_moving_mouth_channels_when_the_rig_says_which_they_are():
+    per = {"jaw": {"r": 0.8, "std_ratio": 0.7, "p99_ratio": 0.7}, "lip": {"r": 0.6, "std_ratio": 0.5, "p99_ratio": 0.5},
+           "brow": {"r": 0.0, "std_ratio": 0.2, "p99_ratio": 0.2}, "tongue": {"r": 0.1, "std_ratio": 0.1, "p99_ratio": 0.1}}
+    stds = {"jaw": 0.2, "lip": 0.1, "brow": 0.1, "tongue": 0.01}
+    assert motion.rounded(motion.summary(per, stds, 0.05, {"jaw", "lip", "tongue"})) == {
+        "r": 0.7, "std_ratio": 0.6, "p99_ratio": 0.6, "channels": 2}  # the brow moves but is no mouth; the tongue is still
+    assert motion.summary(per, stds, 0.05, {"tongue"})["channels"] == 3  # no mouth channel moves: every moving one
+
+
 @pytest.fixture(scope="module")
 def motion_report(tmp_path_factory):
     """An evaluation of mean pose and HMM on the tiny shards: F1 a real set, M1 a simulated one."""
@@ -146,7 +155,7 @@ def test_rmse_json_has_motion_for_every_model_and_set(motion_report):
 
 def test_rmse_md_says_whether_the_face_moves_after_each_table(motion_report):
     text = markdown(motion_report)
-    title = "### Does the face move? (medians over channels with truth std > 0.05)"
+    title = "### Does the face move? (medians over the mouth channels, the rig's lower face, with truth std > 0.05)"
     assert text.count(title) == 2
     assert text.index("## Simulated") < text.index(title) < text.index("## Real speech") < text.rindex(title)
     r = motion_report["motion_summary"]["hmm"]["F1"]

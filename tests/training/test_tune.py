@@ -101,6 +101,8 @@ def test_search_on_synthetic_takes_reruns_only_the_actor_with_a_new_take(tmp_pat
     tests = set(json.loads((root / "shards" / "_manifest.json").read_text())["splits"]["A1"]["test"])
     assert best["trials"] == 2 and best["searched"] and set(best["settings"]) == {"lr", "dropout"}
     assert best["takes"] == 3 and not tests & {t for f in best["folds"] for t in f}
+    motion = best["cv"]["motion"]  # the out-of-fold predictions' motion, beside their RMSE
+    assert set(motion) == {"r", "std_ratio", "p99_ratio", "takes"} and motion["takes"] == 3 and -1 <= motion["r"] <= 1
     assert best["warnings"] and "3 take(s)" in best["warnings"][0]  # 24 s of takes: flagged as thin
     rows = (root / "tuned" / "A" / "trials.csv").read_text().splitlines()
     assert rows[0].startswith("trial,state,dropout,lr,fold_1_gain,fold_2_gain") and len(rows) == 3
@@ -160,9 +162,11 @@ def test_on_the_ray_executor_ray_tune_runs_the_trials_as_tasks_and_finds_what_th
 def test_metrics_list_each_actors_chosen_settings_and_estimate():
     from training.metrics import flatten
 
-    report = {"estimates": {"FG": {"cv": {"gain_mean": 0.101}, "settings": {"lr": 0.0012, "epochs": 7, "output_init": "mean"}}}}
+    report = {"estimates": {"FG": {"cv": {"gain_mean": 0.101, "cv_r": 0.41, "cv_std_ratio": None},
+                                   "settings": {"lr": 0.0012, "epochs": 7, "output_init": "mean"}}}}
     rows = flatten(report)
     assert rows[("tune", "FG", "cv gain")] == 0.101 and rows[("tune", "FG", "lr")] == 0.0012 and rows[("tune", "FG", "epochs")] == 7
+    assert rows[("tune", "FG", "cv r")] == 0.41 and ("tune", "FG", "cv std_ratio") not in rows  # None is no figure
     assert ("tune", "FG", "output_init") not in rows  # text settings are not figures
 
 
@@ -173,10 +177,33 @@ def test_the_report_page_lists_every_trial_escaped(tmp_path):
     folder = tmp_path / "tuned" / "A"
     folder.mkdir(parents=True)
     best = {"actor": "<b>A", "model": "bilstm_attn_8", "searched": True, "trials": 2, "pruned": 1, "settings": {"lr": 0.002},
-            "cv": {"folds": [{}, {}], "gain_mean": 0.1, "ratio_std": 0.01, "gain_min": 0.09, "gain_max": 0.11},
+            "cv": {"folds": [{}, {}], "gain_mean": 0.1, "ratio_std": 0.01, "gain_min": 0.09, "gain_max": 0.11,
+                   "motion": {"r": 0.41, "std_ratio": 0.66, "p99_ratio": 0.6, "takes": 3}},
             "default_cv": None, "takes": 3, "minutes": 1.2, "warnings": ["thin"], "fixed_by_actor": {}}
     (folder / "best.json").write_text(json.dumps(best))
     (folder / "trials.csv").write_text("trial,state,lr,gain_mean\n0,complete,0.003,0.05\n1,pruned,<i>,\n")
     page = tune_tables({"estimates": read_estimates(tmp_path / "tuned")})
     assert "&lt;b&gt;A" in page and "&lt;i&gt;" in page and "<i>" not in page and "10.0 % below the mean pose" in page
-    assert page.count("<tr>") == 3 and "thin" in page
+    assert page.count("<tr>") == 3 and "thin" in page and "median r 0.41 and std ratio 0.66" in page
+
+
+def test_the_search_runs_for_facegood_whose_name_gives_no_size(tmp_path):
+    root = _workspace(tmp_path, {"A": 3})
+    a2f(root, "run", "tune", "--set", "tune.model=facegood", "--set", "tune.trials=1", check=True, timeout=600)
+    best = json.loads((root / "tuned" / "A" / "best.json").read_text())
+    assert best["model"] == "facegood_150" and best["searched"] and len(best["cv"]["folds"]) == 2
+    assert all(np.isfinite(f["ratio"]) for f in best["cv"]["folds"])
+
+
+def test_rmse_md_gives_the_chosen_settings_out_of_fold_motion_and_a_dash_for_an_older_best_json(tmp_path):
+    from training.estimates import read_estimates
+    from training.report import estimate_lines
+
+    cv = {"folds": [{}, {}], "gain_mean": 0.1, "ratio_std": 0.01, "gain_min": 0.09, "gain_max": 0.11}
+    for actor, extra in (("A", {"motion": {"r": 0.41, "std_ratio": 0.66, "p99_ratio": 0.6, "takes": 3}}), ("B", {})):
+        (tmp_path / actor).mkdir()
+        (tmp_path / actor / "best.json").write_text(json.dumps(
+            {"actor": actor, "model": "bilstm_attn_8", "searched": True, "trials": 1, "pruned": 0, "settings": {},
+             "cv": {**cv, **extra}, "default_cv": None, "takes": 3, "minutes": 6.0, "warnings": [], "fixed_by_actor": {}}))
+    rows = [line for line in estimate_lines(read_estimates(tmp_path)) if line.startswith(("| A ", "| B "))]
+    assert "| 0.4100, 0.6600 |" in rows[0] and "| - |" in rows[1]
