@@ -36,7 +36,9 @@ def _tune(root: Path, take: str, actor: Any) -> dict[str, Any] | None:
     folds = doc.get("folds") or []
     held = [i + 1 for i, fold in enumerate(folds) if isinstance(fold, list) and take in fold]
     cv = doc.get("cv") if isinstance(doc.get("cv"), dict) else {}
+    motion = cv.get("motion") if isinstance(cv.get("motion"), dict) else {}
     return {"file": rel, "settings": doc.get("settings") or {}, "cv_gain_below_mean_pose": cv.get("gain_mean"),
+            "cv_r": motion.get("r"), "cv_std_ratio": motion.get("std_ratio"),
             "held_out_in_fold": held[0] if held else None, "trials": doc.get("trials")}
 
 

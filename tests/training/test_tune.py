@@ -108,6 +108,7 @@ def test_search_on_synthetic_takes_reruns_only_the_actor_with_a_new_take(tmp_pat
     assert rows[0].startswith("trial,state,dropout,lr,fold_1_gain,fold_2_gain") and len(rows) == 3
     shown = json.loads(a2f(root, "show", best["folds"][0][0], "--format", "json", check=True).stdout)["tune"]
     assert shown["settings"] == best["settings"] and shown["held_out_in_fold"] == 1 and shown["file"] == "tuned/A/best.json"
+    assert (shown["cv_r"], shown["cv_std_ratio"]) == (motion["r"], motion["std_ratio"])
     b_before = (root / "tuned" / "B" / "best.json").read_bytes()
     _add(tmp_path, root, "A", 4, 99)
     second = a2f(root, "run", "tune", "-j", "2", check=True, timeout=600)
