@@ -126,10 +126,11 @@ def plot(rows: dict, path: Path) -> None:
     from dag.escape import plot_text
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    for name, r in rows.items():
+    for i, (name, r) in enumerate(rows.items()):  # labels alternate above and below: neighbours lie close
         ax.scatter(r["stream"]["end_to_end_p99_ms"], 100 * r["accuracy"]["gain"], color="tab:blue")
         ax.annotate(plot_text(name), (r["stream"]["end_to_end_p99_ms"], 100 * r["accuracy"]["gain"]), fontsize=7,
-                    xytext=(4, 3), textcoords="offset points")
+                    xytext=(4, 4 if i % 2 == 0 else -11), textcoords="offset points")
+    ax.margins(x=0.25, y=0.15)  # room for the labels at the edges
     ax.axvline(100, color="grey", lw=0.8, ls="--", label="the issue's goal: p99 under 100 ms")
     ax.legend(loc="lower right", fontsize=8)
     ax.set_xscale("log")

@@ -4,9 +4,13 @@ Usage: python bench/motion.py [--folds 4] [--epochs 10] [--dir DIR] [--variants 
 The five FACEGOOD takes (../shared/data/facegood-1114) go into a fresh workspace as bench/tune.py adds them; the
 shard stage splits them, and only the non-test takes are used: each variant (a network and its loss weights:
 velocity w_vel, spread w_spread) is trained on all folds but one and scored on the held-out fold, for a fixed
-number of epochs (no early stopping: the held-out fold chooses nothing). Per variant: the mean gain below the
-training takes' mean pose, and over the moving channels (truth std > 0.05) of the held-out predictions the median
-std ratio, Pearson r and p99 ratio. Writes bench/results/motion.json and motion.png (gain against std ratio).
+number of epochs (no early stopping: the held-out fold chooses nothing), by training.crossval.cross_validate.
+The "gain" variants scale each fold's predictions by a post-hoc per-channel output gain fitted on the other
+folds' out-of-fold predictions (fold gain: output_gain's least-squares slope; spread gain: truth std over
+prediction std). Per variant: the mean gain below the training takes' mean pose, and over the moving mouth
+channels (the rig's lower face, truth std > 0.05) of each held-out take's predictions the median std ratio,
+Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
+them). Writes bench/results/motion.json and motion.png (gain against std ratio).
 """
 
 from __future__ import annotations
@@ -22,16 +26,19 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
-VARIANTS = {  # name: (model kind, loss weights)
-    "ours": ("bilstm_attn", {}),
-    "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}),
-    "ours + velocity 2": ("bilstm_attn", {"w_vel": 2.0}),
-    "ours + velocity 1 + spread 0.03": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.03}),
-    "ours + velocity 1 + spread 0.1": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.1}),
-    "lstm": ("lstm", {}),
-    "lstm + velocity 1": ("lstm", {"w_vel": 1.0}),
+VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on the other folds ("slope", "spread") or
+    # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains)
+    "ours": ("bilstm_attn", {}, None),
+    "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
+    "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
+    "ours + velocity 1 + spread gain": ("bilstm_attn", {"w_vel": 1.0}, "spread"),
+    "ours + velocity 1 + 2 seeds": ("bilstm_attn", {"w_vel": 1.0}, "seeds"),
+    "ours + velocity 2": ("bilstm_attn", {"w_vel": 2.0}, None),
+    "ours + velocity 1 + spread 0.03": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.03}, None),
+    "ours + velocity 1 + spread 0.1": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.1}, None),
+    "lstm": ("lstm", {}, None),
+    "lstm + velocity 1": ("lstm", {"w_vel": 1.0}, None),
 }
-MOVING_STD = 0.05
 
 
 def pool(shards: Path):
@@ -44,43 +51,79 @@ def pool(shards: Path):
     return takes, sorted(test)
 
 
-def score(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int) -> dict:
-    """Cross-validated gain and motion medians of one variant."""
+def mouth(shards: Path):
+    """The lower-face mask of the bench subset's rig: the motion medians are over its moving channels."""
     import numpy as np
-    import torch
 
-    from training import checkpoint as ckpt, crossval, motion
-    from training.models.nets import build
-    from training.trainer import TrainConfig, predict_takes, rmse
+    from dataset.shards.loader import read_manifest
 
-    by = {t.take: t for t in takes}
+    manifest = read_manifest(shards)
+    return np.array([r == "lower" for r in manifest["rigs"][manifest["subsets"]["ST1"]["rig"]]["regions"]], bool)
+
+
+def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int) -> tuple[dict, dict]:
+    """crossval.cross_validate of one network and loss: the folds' scores and every take's out-of-fold prediction."""
+    from training.crossval import cross_validate
+    from training.trainer import TrainConfig
+
     cfg = TrainConfig(model=kind, hidden=32, epochs=epochs, lr=1e-3, w2=0.0, patience=epochs, threads=1, window=16,
                       dropout=0.3, input_noise=0.3, active_std=0.005, output_init="mean", **weights)
-    ratios, preds, held_all = [], [], []
-    for fold in folds:
-        held, rest = [by[t] for t in fold], [t for t in takes if t.take not in fold]
-        with tempfile.TemporaryDirectory(prefix="a2f-motion-") as tmp:
-            from training.trainer import train
+    preds: dict = {}
+    return cross_validate(cfg, takes, folds, keep=preds), preds
 
-            train(cfg, rest, held, Path(tmp), log=lambda _m: None, keep_last=True)
-            saved = ckpt.load(Path(tmp) / "best.pt")
-        net = build(kind, rest[0].features.shape[1], cfg.hidden, rest[0].targets.shape[1], cfg.dropout, cfg.window,
-                    cfg.attention_std)
-        net.load_state_dict(saved["model"])
-        p = predict_takes(net, held, saved["feat_mean"], saved["feat_std"], window=cfg.window)
-        ratios.append(rmse(p, held) / crossval.mean_pose_rmse(rest, held))
-        preds += p
-        held_all += held
-    width = takes[0].targets.shape[1]
-    per = {j: motion.channel_stats(preds, held_all, j) for j in range(width)}
-    summary = motion.summary(per, {j: motion.truth_std(held_all, j) for j in range(width)}, MOVING_STD)
-    del torch
-    return {"model": kind, **weights, "gain": round(float(1 - np.mean(ratios)), 4),
-            "fold_gains": [round(1 - r, 4) for r in ratios], **motion.rounded(summary)}
+
+def spread_gains(preds, truths, masks, mean):
+    """Per channel, truth std over prediction std around the mean pose, in [1, MAX_GAIN]: the face moves as much."""
+    import numpy as np
+
+    from training.gain import MAX_GAIN
+
+    p, t, m = (np.concatenate(a).astype(np.float64) for a in (preds, truths, masks))
+    n = np.maximum(m.sum(axis=0), 1)
+    sd = [np.sqrt(np.maximum((np.where(m, x, 0) ** 2).sum(0) / n - (np.where(m, x, 0).sum(0) / n) ** 2, 0)) for x in (p, t)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(sd[0] > 1e-6, sd[1] / np.maximum(sd[0], 1e-12), 1.0)
+    return np.clip(g, 1.0, MAX_GAIN)
+
+
+def regained(preds: dict, takes: list, folds: list[list[str]], rule: str) -> dict:
+    """Each fold's predictions through an output gain fitted on the other folds' out-of-fold predictions."""
+    import numpy as np
+
+    from training.gain import apply_gains, fit_gains
+    from training.trainer import mean_pose
+
+    by = {t.take: t for t in takes}
+    out = {}
+    for fold in folds:
+        others = [by[t] for f in folds if f is not fold for t in f]
+        mean = mean_pose([t for t in takes if t.take not in fold])
+        args = ([np.clip(preds[t.take][t.valid], 0, 1) for t in others], [t.targets[t.valid] / 100.0 for t in others],
+                [t.mask[t.valid] for t in others], mean)
+        gains = fit_gains(*args) if rule == "slope" else spread_gains(*args)
+        out.update({t: apply_gains(preds[t], mean, gains) for t in fold})
+    return out
+
+
+def score(preds: dict, takes: list, folds: list[list[str]], lower) -> dict:
+    """Gain below each fold's training mean pose and motion medians (per held-out take, then over takes)."""
+    import numpy as np
+
+    from training import crossval
+    from training.trainer import rmse
+
+    by = {t.take: t for t in takes}
+    ratios = []
+    for fold in folds:
+        held = [by[t] for t in fold]
+        ratios.append(rmse([preds[t] for t in fold], held) / crossval.mean_pose_rmse([t for t in takes if t.take not in fold], held))
+    held_all = [by[t] for f in folds for t in f]
+    return {"gain": round(float(1 - np.mean(ratios)), 4), "fold_gains": [round(1 - r, 4) for r in ratios],
+            **crossval.take_medians([crossval.motion_of([preds[t.take]], [t], lower) for t in held_all])}
 
 
 def plot(rows: dict, path: Path) -> None:
-    """Gain below the mean pose against the median std ratio, one point per variant."""
+    """Gain below the mean pose against the median std ratio, one numbered point per variant, named in the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -88,13 +131,15 @@ def plot(rows: dict, path: Path) -> None:
 
     from dag.escape import plot_text
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for name, r in rows.items():
-        ax.scatter(r["std_ratio"], 100 * r["gain"], color="tab:blue" if r["model"] == "bilstm_attn" else "tab:orange")
-        ax.annotate(plot_text(name), (r["std_ratio"], 100 * r["gain"]), fontsize=7, xytext=(4, 3), textcoords="offset points")
-    ax.set_xlabel("median std ratio over moving channels (1: moves as much as the actor)")
+    fig, ax = plt.subplots(figsize=(10, 4.6))
+    for i, (name, r) in enumerate(rows.items(), 1):
+        ax.scatter(r["std_ratio"], 100 * r["gain"], color="tab:blue" if r["model"] == "bilstm_attn" else "tab:orange",
+                   label=plot_text(f"{i}: {name} (r {r['r']:.2f})"))
+        ax.annotate(str(i), (r["std_ratio"], 100 * r["gain"]), fontsize=8, xytext=(4, 3), textcoords="offset points")
+    ax.set_xlabel("median std ratio over moving mouth channels (1: moves as much as the actor)")
     ax.set_ylabel("cross-validated gain below the mean pose (%)")
     ax.set_title("FACEGOOD folds of non-test takes: RMSE against motion")
+    ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=7, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -109,6 +154,7 @@ def main() -> int:
     import tune as bench_tune
 
     from training.folds import take_folds
+    from training.tables import MOTION_STD
 
     if not (bench_tune.FG / "bs_name.npy").is_file():
         raise SystemExit(f"{bench_tune.FG}: the FACEGOOD takes are not there")
@@ -120,19 +166,29 @@ def main() -> int:
     bench_tune.workspace(ws)
     bench_tune.a2f(ws, "run", "shard", "-j", "2")
     takes, test = pool(ws / "shards")
+    lower = mouth(ws / "shards")
     folds = take_folds([t.take for t in takes], args.folds)
-    rows = {}
+    rows, trained = {}, {}
     for name in chosen:
         t0 = time.monotonic()
-        kind, weights = VARIANTS[name]
-        rows[name] = {**score(kind, weights, takes, folds, args.epochs), "seconds": round(time.monotonic() - t0)}
+        kind, weights, post = VARIANTS[name]
+        got = []
+        for seed in (0, 1) if post == "seeds" else (0,):
+            key = (kind, seed, tuple(sorted(weights.items())))
+            if key not in trained:  # a post-hoc variant reuses its networks' out-of-fold predictions
+                trained[key] = out_of_fold(kind, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
+            got.append(trained[key])
+        preds = {t: sum(g[t] for g in got) / len(got) for t in got[0]}
+        preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else preds
+        rows[name] = {"model": kind, **weights, **({"post": post} if post else {}), **score(preds, takes, folds, lower),
+                      "seconds": round(time.monotonic() - t0)}
         r = rows[name]
         print(f"{name:>34}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)
     out = REPO / "bench" / "results"
     result = {"command": "python bench/motion.py" + (f" --folds {args.folds}" if args.folds != 4 else "")
               + (f" --epochs {args.epochs}" if args.epochs != 10 else "") + (f" --variants '{args.variants}'" if args.variants else ""),
-              "folds": folds, "test_takes": test, "epochs": args.epochs, "moving_std": MOVING_STD, "variants": rows}
+              "folds": folds, "test_takes": test, "epochs": args.epochs, "moving_std": MOTION_STD, "variants": rows}
     (out / "motion.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     plot(rows, out / "motion.png")
     print("wrote bench/results/motion.json and motion.png")
