@@ -55,10 +55,11 @@ def mouth(shards: Path):
     """The lower-face mask of the bench subset's rig: the motion medians are over its moving channels."""
     import numpy as np
 
+    from capture.rigs import Rig
     from dataset.shards.loader import read_manifest
 
     manifest = read_manifest(shards)
-    return np.array([r == "lower" for r in manifest["rigs"][manifest["subsets"]["ST1"]["rig"]]["regions"]], bool)
+    return np.array(Rig.from_dict(manifest["rigs"][manifest["subsets"]["ST1"]["rig"]], "shards manifest").recorded("lower"), bool)
 
 
 def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int) -> tuple[dict, dict]:

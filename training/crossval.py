@@ -45,18 +45,14 @@ def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeA
 
 def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path) -> list[np.ndarray]:
     """(frames, channels) predictions on the 0-1 scale of a fold's network on its held-out takes."""
-    from dataclasses import asdict
-
     from . import checkpoint as ckpt
     from .inputs import inputs
-    from .models.nets import build
-    from .trainer import config, predict_takes
+    from .trainer import kind_window, network, predict_takes
 
-    cfg = config(cfg.model, cfg.hidden, asdict(cfg))
+    cfg = kind_window(cfg)
     held = inputs(held, cfg.model)
     saved = ckpt.load(checkpoint)
-    net = build(cfg.model, held[0].features.shape[1], cfg.hidden, held[0].targets.shape[1], cfg.dropout, cfg.window,
-                cfg.attention_std, future=cfg.window_future)
+    net = network(cfg, held[0].features.shape[1], held[0].targets.shape[1])
     net.load_state_dict(saved["model"])
     return predict_takes(net, held, saved["feat_mean"], saved["feat_std"], window=cfg.window, future=cfg.window_future)
 
@@ -85,13 +81,11 @@ def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[s
 def take_medians(per_take: list[dict]) -> dict:
     """Each motion statistic's median over the held-out takes (a take's own figure is what a test take shows: pooled,
     takes that move different channels would lower r), and the takes it rests on."""
-    from .motion import STATS
+    from . import motion
 
-    out = {}
-    for k in STATS:
-        vals = [m[k] for m in per_take if m.get(k) is not None]
-        out[k] = round(float(np.median(vals)), 4) if vals else None
-    return {**out, "takes": len(per_take)}
+    out = motion.rounded(motion.medians(dict(enumerate(per_take)), list(range(len(per_take)))))
+    out["takes"] = out.pop("channels")
+    return out
 
 
 def motion_of(preds: list[np.ndarray], takes: list[TakeArrays], lower: np.ndarray | None = None) -> dict:

@@ -49,8 +49,6 @@ class TrainConfig:
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
 
 
-
-
 LATER_FIELDS = ("w_vel", "w_spread", "window_future")  # TrainConfig fields added after checkpoints were first written
 SET_ONLY = ("window_future",)  # fields a checkpoint records only when set: a model of their default is written as before
 
@@ -73,15 +71,20 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     when window_future does not fit that window."""
     known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
     size = hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden)
-    return _kind_window(TrainConfig(model=kind, hidden=size, **{k: v for k, v in settings.items() if k in known}))
+    return kind_window(TrainConfig(model=kind, hidden=size, **{k: v for k, v in settings.items() if k in known}))
 
 
-def _kind_window(cfg: TrainConfig) -> TrainConfig:
+def kind_window(cfg: TrainConfig) -> TrainConfig:
     """The config with the window its kind reads (training/inputs.py); ValueError in one line when window_future does
     not fit it."""
     cfg = replace(cfg, window=window(cfg.model, cfg.window))
     reach(cfg.model, cfg.window, cfg.window_future)
     return cfg
+
+
+def network(cfg: TrainConfig, n_features: int, n_out: int) -> torch.nn.Module:
+    """The untrained network a kind-windowed `cfg` describes, for `n_features` inputs and `n_out` channels."""
+    return build(cfg.model, n_features, cfg.hidden, n_out, cfg.dropout, cfg.window, cfg.attention_std, future=cfg.window_future)
 
 
 def mean_pose(takes: list[TakeArrays]) -> np.ndarray:
@@ -196,7 +199,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
         torch.use_deterministic_algorithms(True)  # bit-identical resume; cuDNN LSTMs have no such mode
     dim = train_takes[0].features.shape[1]
     width = train_takes[0].targets.shape[1]
-    net = build(cfg.model, dim, cfg.hidden, width, cfg.dropout, cfg.window, cfg.attention_std, future=cfg.window_future)
+    net = network(cfg, dim, width)
     mean, std = feature_stats(train_takes)
     pose, fixed = target_prior(train_takes, cfg.active_std)
     net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
@@ -290,7 +293,7 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
-    cfg = _kind_window(cfg)
+    cfg = kind_window(cfg)
     run = _setup(cfg, train_takes, out / "last.pt", log)
     state = run.state
     t_start = time.monotonic()

@@ -155,13 +155,14 @@ def _mouth(view_path: Path, view: dict):
     """The lower-face (mouth and jaw) mask of the rig of the actor's subsets; None when they are on several rigs."""
     import numpy as np
 
+    from capture.rigs import Rig
     from dataset.shards.loader import read_manifest
 
     manifest = read_manifest(view_path.parent.parent)
     rigs = {manifest["subsets"][s]["rig"] for s in view["subsets"] if s in manifest["subsets"]}
     if len(rigs) != 1:
         return None
-    return np.array([r == "lower" for r in manifest["rigs"][rigs.pop()]["regions"]], bool)
+    return np.array(Rig.from_dict(manifest["rigs"][rigs.pop()], "shards manifest").recorded("lower"), bool)
 
 
 def explicit(params: dict[str, Any], actor: str) -> dict[str, Any]:
