@@ -16,9 +16,17 @@ MAX_TRIALS = 4 << 20  # a trials.csv: one short line per trial
 def _summary(cv: dict | None) -> dict | None:
     if not cv:
         return None
-    motion = cv.get("motion") or {}  # out-of-fold motion medians (absent from a best.json written before them)
+    motion = cv.get("motion") if isinstance(cv.get("motion"), dict) else {}  # absent before out-of-fold motion
     return ({k: cv[k] for k in ("gain_mean", "ratio_std", "gain_min", "gain_max")} | {"folds": len(cv["folds"])}
-            | {f"cv_{k}": motion.get(k) for k in ("r", "std_ratio")})
+            | {f"cv_{k}": _figure(motion.get(k)) for k in ("r", "std_ratio")})
+
+
+def _figure(value) -> float | None:
+    """A finite number from a record, else None (the reports print None as a dash)."""
+    import math
+
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return float(value) if ok else None
 
 
 def read_estimates(tuned: Path) -> dict[str, dict]:

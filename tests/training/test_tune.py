@@ -201,10 +201,11 @@ def test_rmse_md_gives_the_chosen_settings_out_of_fold_motion_and_a_dash_for_an_
     from training.report import estimate_lines
 
     cv = {"folds": [{}, {}], "gain_mean": 0.1, "ratio_std": 0.01, "gain_min": 0.09, "gain_max": 0.11}
-    for actor, extra in (("A", {"motion": {"r": 0.41, "std_ratio": 0.66, "p99_ratio": 0.6, "takes": 3}}), ("B", {})):
+    for actor, extra in (("A", {"motion": {"r": 0.41, "std_ratio": 0.66, "p99_ratio": 0.6, "takes": 3}}), ("B", {}),
+                         ("C", {"motion": {"r": "<b>", "std_ratio": True}}), ("D", {"motion": [0.4]})):
         (tmp_path / actor).mkdir()
         (tmp_path / actor / "best.json").write_text(json.dumps(
             {"actor": actor, "model": "bilstm_attn_8", "searched": True, "trials": 1, "pruned": 0, "settings": {},
              "cv": {**cv, **extra}, "default_cv": None, "takes": 3, "minutes": 6.0, "warnings": [], "fixed_by_actor": {}}))
-    rows = [line for line in estimate_lines(read_estimates(tmp_path)) if line.startswith(("| A ", "| B "))]
-    assert "| 0.4100, 0.6600 |" in rows[0] and "| - |" in rows[1]
+    rows = [line for line in estimate_lines(read_estimates(tmp_path)) if line.startswith(("| A ", "| B ", "| C ", "| D "))]
+    assert "| 0.4100, 0.6600 |" in rows[0] and all("| - |" in row for row in rows[1:])  # none, or not a number: a dash
