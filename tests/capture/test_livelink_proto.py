@@ -39,13 +39,18 @@ def test_decode_reads_pylivelinkface_packets() -> None:
     peer = Peer(subject="iPhone", device=DEVICE)
     for _ in range(5):
         before = datetime.datetime.now()
-        got = P.decode(peer.packet(values))
+        packet = peer.packet(values)
         after = datetime.datetime.now()
+        got = P.decode(packet)
         assert (got.device_id, got.subject, got.rate_num, got.rate_den) == (DEVICE, "iPhone", 60, 1)
         assert np.array_equal(got.values, values)
+        assert got.frame == peer_decode(packet)[1]._frames  # the library's own reading of the same frame number
         # its clock: the frame's whole seconds are the time of day (its frame within the second comes from the
-        # milliseconds it formats into Timecode's frame field, so only the seconds are compared)
-        assert _second_of_day(before) <= got.frame // 60 <= _second_of_day(after)
+        # milliseconds it formats into Timecode's frame field, so only the seconds are compared). Timecode reads a
+        # few of those strings (e.g. "0.997", "333.998") as 60 or 61 frames, a carry into the next second's frame 0
+        # or 1: about 3 % of the milliseconds, and the reason this check once failed in CI.
+        carried = got.frame % 60 <= 1 and got.frame // 60 == _second_of_day(after) + 1
+        assert _second_of_day(before) <= got.frame // 60 <= _second_of_day(after) or carried
         assert 0 <= got.sub_frame < 1
 
 
