@@ -1,4 +1,5 @@
-"""A mixture head against the folds: does an output that models the uncertainty move the face without losing RMSE?
+"""Mixture and quantile heads against the folds: does an output that models the uncertainty move the face without
+losing RMSE?
 
 Usage: python bench/heads.py [--folds 4] [--epochs 10] [--components 3] [--dir DIR]
 The folds, takes and network are bench/motion.py's (FACEGOOD's non-test takes; ours-32, window 16, dropout and input
@@ -6,7 +7,9 @@ noise 0.3, lr 1e-3, 10 epochs, no early stopping). The network's last dense laye
 head: per channel, K Gaussians (weights, means, widths of at least 0.01), trained by their negative log-likelihood
 on the recorded, moving channels. Two outputs are scored, as bench/motion.py scores its variants: the mixture's mean
 (what squared error asks for) and its mode (the mean of the most probable component: a face that commits to one
-shape). Writes bench/results/heads.json. Not a product setting: it stays a measurement unless it holds.
+shape). A second network has a quantile head: per channel, the 0.1, 0.5 and 0.9 quantiles (sigmoid outputs) trained
+by the pinball loss, scored by its median (what absolute error asks for: the face's likeliest half-way shape rather
+than the average). Writes bench/results/heads.json. Not a product setting: it stays a measurement unless it holds.
 """
 
 from __future__ import annotations
@@ -25,14 +28,15 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
 MIN_WIDTH = 0.01  # the narrowest Gaussian (0-1 scale): a component may not collapse onto one frame's value
+QUANTILES = (0.1, 0.5, 0.9)  # the quantile head's levels; its median is scored
 
 
-def mixture_net(n_features: int, n_out: int, k: int, dropout: float, window: int) -> torch.nn.Module:
-    """The attention BiLSTM (hidden 32) with its last layer giving 3K values per channel, unscaled."""
+def mixture_net(n_features: int, n_out: int, per_channel: int, dropout: float, window: int) -> torch.nn.Module:
+    """The attention BiLSTM (hidden 32) with its last layer giving `per_channel` values per channel, unscaled."""
     from training.models.nets import build
 
     net = build("bilstm_attn", n_features, 32, n_out, dropout, window)
-    net.out = torch.nn.Linear(net.out.in_features, n_out * 3 * k)
+    net.out = torch.nn.Linear(net.out.in_features, n_out * per_channel)
     net.finish = lambda y: y  # no output prior: the head's values are the mixture's parameters
     return net
 
@@ -53,8 +57,19 @@ def nll(raw: torch.Tensor, y: torch.Tensor, m: torch.Tensor, k: int) -> torch.Te
     return (per * w).sum() / w.sum().clamp_min(1.0)
 
 
-def fit(rest: list, k: int, epochs: int, seed: int = 0):
-    """Train the mixture network on `rest`; returns it with its feature normalisation and the channels it learns."""
+def pinball(raw: torch.Tensor, y: torch.Tensor, m: torch.Tensor, k: int = 0) -> torch.Tensor:
+    """Mean pinball loss of the quantile head's sigmoid outputs at QUANTILES, over the masked entries."""
+    q = torch.sigmoid(raw.reshape(*raw.shape[:-1], -1, len(QUANTILES)))
+    tau = torch.tensor(QUANTILES, dtype=q.dtype)
+    e = y[..., None] - q
+    per = torch.maximum(tau * e, (tau - 1) * e).sum(-1)
+    w = m.to(per.dtype)
+    return (per * w).sum() / w.sum().clamp_min(1.0)
+
+
+def fit(rest: list, k: int, epochs: int, seed: int = 0, head: str = "mixture"):
+    """Train the mixture (K components) or quantile network on `rest`; returns it with its feature normalisation
+    and the channels it learns."""
     from dataset.shards.loader import ContiguousRuns
     from training.trainer import feature_stats, target_prior
 
@@ -63,7 +78,8 @@ def fit(rest: list, k: int, epochs: int, seed: int = 0):
     torch.use_deterministic_algorithms(True)
     mean, std = feature_stats(rest)
     pose, fixed = target_prior(rest, 0.005)
-    net = mixture_net(rest[0].features.shape[1], rest[0].targets.shape[1], k, 0.3, 16)
+    per_channel, loss_of = (3 * k, nll) if head == "mixture" else (len(QUANTILES), pinball)
+    net = mixture_net(rest[0].features.shape[1], rest[0].targets.shape[1], per_channel, 0.3, 16)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     runs = ContiguousRuns(rest, run_length=25, window=16, seed=seed)
     loader = torch.utils.data.DataLoader(runs, batch_size=4, num_workers=0)
@@ -73,7 +89,7 @@ def fit(rest: list, k: int, epochs: int, seed: int = 0):
             b, r = x.shape[:2]
             z = (x - mean) / std + 0.3 * torch.randn_like(x)
             raw = net(z.reshape(b * r, *x.shape[2:])).reshape(b, r, -1)
-            loss = nll(raw, y, m & v[..., None] & ~fixed, k)
+            loss = loss_of(raw, y, m & v[..., None] & ~fixed, k)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -93,6 +109,18 @@ def outputs(net, held: list, mean, std, pose: np.ndarray, fixed: np.ndarray, k: 
         means.append(np.where(fixed, pose, mixed))
         modes.append(np.where(fixed, pose, mode))
     return means, modes
+
+
+def medians(net, held: list, mean, std, pose: np.ndarray, fixed: np.ndarray) -> list:
+    """The quantile head's median per held-out take, (frames, channels); fixed channels keep the training mean."""
+    from training.trainer import predict_takes
+
+    mid = QUANTILES.index(0.5)
+    out = []
+    for raw in predict_takes(net, held, mean, std, window=16):
+        q = 1.0 / (1.0 + np.exp(-raw.reshape(*raw.shape[:-1], -1, len(QUANTILES))[..., mid]))
+        out.append(np.where(fixed, pose, q))
+    return out
 
 
 def main() -> int:
@@ -119,17 +147,19 @@ def main() -> int:
     lower = bench_motion.mouth(ws / "shards")
     folds = take_folds([t.take for t in takes], args.folds)
     t0 = time.monotonic()
-    got: dict[str, dict] = {"mixture mean": {}, "mixture mode": {}}
+    got: dict[str, dict] = {"mixture mean": {}, "mixture mode": {}, "quantile median": {}}
     for fold in folds:
         held, rest = [t for t in takes if t.take in fold], [t for t in takes if t.take not in fold]
         net, mean, std, pose, fixed = fit(rest, args.components, args.epochs)
         means, modes = outputs(net, held, mean, std, pose, fixed, args.components)
         got["mixture mean"].update({t.take: p for t, p in zip(held, means)})
         got["mixture mode"].update({t.take: p for t, p in zip(held, modes)})
+        net, mean, std, pose, fixed = fit(rest, args.components, args.epochs, head="quantile")
+        got["quantile median"].update({t.take: p for t, p in zip(held, medians(net, held, mean, std, pose, fixed))})
         print(f"fold {fold}: trained ({round(time.monotonic() - t0)} s)", flush=True)
     rows = {name: bench_motion.score(preds, takes, folds, lower) for name, preds in got.items()}
     for name, r in rows.items():
-        print(f"{name:>14}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, r {r['r']:.2f}, "
+        print(f"{name:>15}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, r {r['r']:.2f}, "
               f"p99 ratio {r['p99_ratio']:.2f}")
     result = {"command": "python bench/heads.py" + (f" --folds {args.folds}" if args.folds != 4 else "")
               + (f" --epochs {args.epochs}" if args.epochs != 10 else "")

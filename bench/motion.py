@@ -10,7 +10,8 @@ folds' out-of-fold predictions (fold gain: output_gain's least-squares slope; sp
 prediction std). Per variant: the mean gain below the training takes' mean pose, and over the moving mouth
 channels (the rig's lower face, truth std > 0.05) of each held-out take's predictions the median std ratio,
 Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
-them). Writes bench/results/motion.json and motion.png (gain against std ratio).
+them). Writes bench/results/motion.json and motion.png (gain against std ratio); with --variants, the other
+variants' rows stay from the last run on the same folds and epochs.
 """
 
 from __future__ import annotations
@@ -26,14 +27,19 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
+DEMO = {"model": "bilstm_attn", "hidden": 32, "lr": 1e-3, "w2": 0.0, "threads": 1, "window": 16, "dropout": 0.3,
+        "input_noise": 0.3, "active_std": 0.005, "output_init": "mean"}  # the demo profile's network and training
 VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on the other folds ("slope", "spread") or
-    # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains)
+    # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains);
+    # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions
     "ours": ("bilstm_attn", {}, None),
     "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
     "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
     "ours + velocity 1 + spread gain": ("bilstm_attn", {"w_vel": 1.0}, "spread"),
     "ours + velocity 1 + 2 seeds": ("bilstm_attn", {"w_vel": 1.0}, "seeds"),
+    "ours + velocity 1 + lstm + velocity 1 (mean)": ("bilstm_attn", {"w_vel": 1.0}, "lstm"),
     "ours + velocity 2": ("bilstm_attn", {"w_vel": 2.0}, None),
+    "ours + velocity 1 + attention std 1": ("bilstm_attn", {"w_vel": 1.0, "attention_std": 1.0}, None),
     "ours + velocity 1 + spread 0.03": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.03}, None),
     "ours + velocity 1 + spread 0.1": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.1}, None),
     "lstm": ("lstm", {}, None),
@@ -67,10 +73,14 @@ def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], e
     from training.crossval import cross_validate
     from training.trainer import TrainConfig
 
-    cfg = TrainConfig(model=kind, hidden=32, epochs=epochs, lr=1e-3, w2=0.0, patience=epochs, threads=1, window=16,
-                      dropout=0.3, input_noise=0.3, active_std=0.005, output_init="mean", **weights)
+    cfg = TrainConfig(**{**DEMO, "model": kind, "epochs": epochs, "patience": epochs, **weights})
     preds: dict = {}
     return cross_validate(cfg, takes, folds, keep=preds), preds
+
+
+def members(kind: str, post: str | None) -> list[tuple[str, int]]:
+    """The (kind, seed) networks whose out-of-fold predictions a variant averages."""
+    return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)]}.get(post, [(kind, 0)])
 
 
 def spread_gains(preds, truths, masks, mean):
@@ -123,6 +133,25 @@ def score(preds: dict, takes: list, folds: list[list[str]], lower) -> dict:
             **crossval.take_medians([crossval.motion_of([preds[t.take]], [t], lower) for t in held_all])}
 
 
+def command(prefix: str, args: argparse.Namespace) -> str:
+    """The command line that reproduces a run (its non-default options)."""
+    return (prefix + (f" --folds {args.folds}" if args.folds != 4 else "") + (f" --epochs {args.epochs}" if args.epochs != 10 else "")
+            + (f" --variants '{args.variants}'" if args.variants else ""))
+
+
+def merged(path: Path, setup: dict, rows: dict, cmd: str) -> dict:
+    """The results file's content after a run: each row names the command that measured it; the rows of variants not
+    run this time stay when the earlier file was measured on the same folds and epochs."""
+    rows = {name: {**row, "command": cmd} for name, row in rows.items()}
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        old = {}
+    same = isinstance(old, dict) and all(old.get(k) == v for k, v in setup.items()) and isinstance(old.get("variants"), dict)
+    kept = {name: row for name, row in old["variants"].items() if name not in rows} if same else {}
+    return {**setup, "variants": {**kept, **rows}}
+
+
 def plot(rows: dict, path: Path) -> None:
     """Gain below the mean pose against the median std ratio, one numbered point per variant, named in the legend."""
     import matplotlib
@@ -145,24 +174,33 @@ def plot(rows: dict, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def fold_cli(doc: str, variants: dict) -> tuple[argparse.Namespace, list[str]]:
+    """The fold benches' options (--folds, --epochs, --dir, --variants) and the variants chosen; exits in one line
+    when the FACEGOOD takes are missing or a variant is unknown."""
+    import tune as bench_tune
+
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--folds", type=int, default=4)
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--dir", help="workspace parent (default: a temporary folder)")
-    ap.add_argument("--variants", help=f"comma-separated subset of: {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", help=f"comma-separated subset of: {', '.join(variants)}")
     args = ap.parse_args()
+    if not (bench_tune.FG / "bs_name.npy").is_file():
+        raise SystemExit(f"{bench_tune.FG}: the FACEGOOD takes are not there")
+    chosen = [v.strip() for v in args.variants.split(",")] if args.variants else list(variants)
+    unknown = [v for v in chosen if v not in variants]
+    if unknown:
+        raise SystemExit(f"--variants: unknown {unknown[0]!r} (one of: {', '.join(variants)})")
+    return args, chosen
+
+
+def main() -> int:
+    args, chosen = fold_cli(__doc__, VARIANTS)
     import tune as bench_tune
 
     from training.folds import take_folds
     from training.tables import MOTION_STD
 
-    if not (bench_tune.FG / "bs_name.npy").is_file():
-        raise SystemExit(f"{bench_tune.FG}: the FACEGOOD takes are not there")
-    chosen = [v.strip() for v in args.variants.split(",")] if args.variants else list(VARIANTS)
-    unknown = [v for v in chosen if v not in VARIANTS]
-    if unknown:
-        raise SystemExit(f"--variants: unknown {unknown[0]!r} (one of: {', '.join(VARIANTS)})")
     ws = Path(args.dir or tempfile.mkdtemp(prefix="a2f-motion-")) / "ws"
     bench_tune.workspace(ws)
     bench_tune.a2f(ws, "run", "shard", "-j", "2")
@@ -174,10 +212,10 @@ def main() -> int:
         t0 = time.monotonic()
         kind, weights, post = VARIANTS[name]
         got = []
-        for seed in (0, 1) if post == "seeds" else (0,):
-            key = (kind, seed, tuple(sorted(weights.items())))
+        for member, seed in members(kind, post):
+            key = (member, seed, tuple(sorted(weights.items())))
             if key not in trained:  # a post-hoc variant reuses its networks' out-of-fold predictions
-                trained[key] = out_of_fold(kind, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
+                trained[key] = out_of_fold(member, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
             got.append(trained[key])
         preds = {t: sum(g[t] for g in got) / len(got) for t in got[0]}
         preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else preds
@@ -187,11 +225,10 @@ def main() -> int:
         print(f"{name:>34}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)
     out = REPO / "bench" / "results"
-    result = {"command": "python bench/motion.py" + (f" --folds {args.folds}" if args.folds != 4 else "")
-              + (f" --epochs {args.epochs}" if args.epochs != 10 else "") + (f" --variants '{args.variants}'" if args.variants else ""),
-              "folds": folds, "test_takes": test, "epochs": args.epochs, "moving_std": MOTION_STD, "variants": rows}
+    result = merged(out / "motion.json", {"folds": folds, "test_takes": test, "epochs": args.epochs, "moving_std": MOTION_STD},
+                    rows, command("python bench/motion.py", args))
     (out / "motion.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    plot(rows, out / "motion.png")
+    plot(result["variants"], out / "motion.png")
     print("wrote bench/results/motion.json and motion.png")
     return 0
 
