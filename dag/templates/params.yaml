@@ -71,9 +71,9 @@ train:
   # in the takes (one not pinned to validation/test) gets the profile's `models`. An actor trains on its subsets.
   models: []
   actors: {}                # per-actor settings over the profile's and over the tune stage's choice, e.g. FG: {lr: 0.001}
-  profiles:
+  profiles:                 # demo's ensemble: 2 (each network the mean of 2 seeds): on FG's folds +1.5 points, r +0.02 (bench/motion.py)
     demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, w_vel: 1.0, patience: 4, seed: 0, threads: 1,
-           window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true,
+           window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
            tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
