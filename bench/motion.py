@@ -11,7 +11,8 @@ prediction std). Per variant: the mean gain below the training takes' mean pose,
 channels (the rig's lower face, truth std > 0.05) of each held-out take's predictions the median std ratio,
 Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
 them). Writes bench/results/motion.json and motion.png (gain against std ratio); with --variants, the other
-variants' rows stay from the last run on the same folds and epochs.
+variants' rows stay from the last run on the same folds and epochs. For "ours + velocity 1" (the demo profile) the
+row lists each held-out take's moving mouth channels: truth std, r, std ratio and p99 ratio.
 """
 
 from __future__ import annotations
@@ -66,6 +67,14 @@ def mouth(shards: Path):
 
     manifest = read_manifest(shards)
     return np.array(Rig.from_dict(manifest["rigs"][manifest["subsets"]["ST1"]["rig"]], "shards manifest").recorded("lower"), bool)
+
+
+def channel_names(shards: Path) -> list[str]:
+    """The bench subset's rig channels, in order."""
+    from dataset.shards.loader import read_manifest
+
+    manifest = read_manifest(shards)
+    return list(manifest["rigs"][manifest["subsets"]["ST1"]["rig"]]["channels"])
 
 
 def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int) -> tuple[dict, dict]:
@@ -152,6 +161,25 @@ def merged(path: Path, setup: dict, rows: dict, cmd: str) -> dict:
     return {**setup, "variants": {**kept, **rows}}
 
 
+CHANNELS_OF = "ours + velocity 1"  # the variant (the demo profile's network and loss) whose channels are listed
+
+
+def channel_rows(preds: dict, takes: list, lower, names: list[str]) -> dict:
+    """Per held-out take, each moving mouth channel's truth std, r, std ratio and p99 ratio (what sets the median)."""
+    from training import motion
+    from training.tables import MOTION_STD
+
+    out = {}
+    for t in takes:
+        rows = {}
+        for j, name in enumerate(names):
+            sd = motion.truth_std([t], j)
+            if lower[j] and sd > MOTION_STD:
+                rows[name] = motion.rounded({"truth_std": sd, **motion.channel_stats([preds[t.take]], [t], j)})
+        out[t.take] = rows
+    return out
+
+
 def plot(rows: dict, path: Path) -> None:
     """Gain below the mean pose against the median std ratio, one numbered point per variant, named in the legend."""
     import matplotlib
@@ -221,6 +249,8 @@ def main() -> int:
         preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else preds
         rows[name] = {"model": kind, **weights, **({"post": post} if post else {}), **score(preds, takes, folds, lower),
                       "seconds": round(time.monotonic() - t0)}
+        if name == CHANNELS_OF:
+            rows[name]["channels"] = channel_rows(preds, takes, lower, channel_names(ws / "shards"))
         r = rows[name]
         print(f"{name:>34}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)
