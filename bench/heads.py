@@ -7,9 +7,9 @@ noise 0.3, lr 1e-3, 10 epochs, no early stopping). The network's last dense laye
 head: per channel, K Gaussians (weights, means, widths of at least 0.01), trained by their negative log-likelihood
 on the recorded, moving channels. Two outputs are scored, as bench/motion.py scores its variants: the mixture's mean
 (what squared error asks for) and its mode (the mean of the most probable component: a face that commits to one
-shape). A second network has a quantile head: per channel, the 0.1, 0.5 and 0.9 quantiles (sigmoid outputs) trained
-by the pinball loss, scored by its median (what absolute error asks for: the face's likeliest half-way shape rather
-than the average). Writes bench/results/heads.json. Not a product setting: it stays a measurement unless it holds.
+shape). A second network has a quantile head: per channel, the 0.1, 0.5 and 0.9 quantiles (linear outputs starting
+at the training takes' quantiles) trained by the pinball loss, scored by its median (what absolute error asks for).
+Writes bench/results/heads.json. Not a product setting: it stays a measurement unless it holds.
 """
 
 from __future__ import annotations
@@ -58,8 +58,9 @@ def nll(raw: torch.Tensor, y: torch.Tensor, m: torch.Tensor, k: int) -> torch.Te
 
 
 def pinball(raw: torch.Tensor, y: torch.Tensor, m: torch.Tensor, k: int = 0) -> torch.Tensor:
-    """Mean pinball loss of the quantile head's sigmoid outputs at QUANTILES, over the masked entries."""
-    q = torch.sigmoid(raw.reshape(*raw.shape[:-1], -1, len(QUANTILES)))
+    """The quantile head's pinball loss at QUANTILES (linear outputs), summed over the levels and averaged over the
+    masked entries."""
+    q = raw.reshape(*raw.shape[:-1], -1, len(QUANTILES))
     tau = torch.tensor(QUANTILES, dtype=q.dtype)
     e = y[..., None] - q
     per = torch.maximum(tau * e, (tau - 1) * e).sum(-1)
@@ -80,6 +81,10 @@ def fit(rest: list, k: int, epochs: int, seed: int = 0, head: str = "mixture"):
     pose, fixed = target_prior(rest, 0.005)
     per_channel, loss_of = (3 * k, nll) if head == "mixture" else (len(QUANTILES), pinball)
     net = mixture_net(rest[0].features.shape[1], rest[0].targets.shape[1], per_channel, 0.3, 16)
+    if head == "quantile":  # linear outputs starting at each channel's training quantiles (a sigmoid saturates at 0)
+        y = np.concatenate([t.targets[t.valid] / 100.0 for t in rest])
+        with torch.no_grad():
+            net.out.bias.copy_(torch.from_numpy(np.quantile(y, QUANTILES, axis=0).T.reshape(-1).astype(np.float32)))
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     runs = ContiguousRuns(rest, run_length=25, window=16, seed=seed)
     loader = torch.utils.data.DataLoader(runs, batch_size=4, num_workers=0)
@@ -118,7 +123,7 @@ def medians(net, held: list, mean, std, pose: np.ndarray, fixed: np.ndarray) -> 
     mid = QUANTILES.index(0.5)
     out = []
     for raw in predict_takes(net, held, mean, std, window=16):
-        q = 1.0 / (1.0 + np.exp(-raw.reshape(*raw.shape[:-1], -1, len(QUANTILES))[..., mid]))
+        q = np.clip(raw.reshape(*raw.shape[:-1], -1, len(QUANTILES))[..., mid], 0.0, 1.0)
         out.append(np.where(fixed, pose, q))
     return out
 

@@ -45,7 +45,8 @@ VARIANTS = {  # name: (features params, what the networks read: "mfcc", "mfcc+lp
     "stacked: mfcc 20 / 64 mels to 8 kHz + formants / ours (attention std 1) and lstm / 2 seeds each":
         ({"fmax": 8000.0, "n_mfcc": 20, "n_mels": 64}, "mfcc+formants", STACK),
 }
-TEMPI = (0.9, 1.1)  # "tempo": each training take also trains as copies played this much slower / faster
+TEMPI = (0.9, 1.1)  # "tempo": each training take also trains as copies this many times as long (faster / slower)
+N_MFCC = 13  # the default features' coefficients: columns [13, 26) are deltas, [26, 39) delta-deltas
 
 
 def features_params(ws: Path, features: dict) -> None:
@@ -104,7 +105,8 @@ def formants(take: str, n: int):
 
 
 def stretched(take, factor: float):
-    """A copy of a take played `factor` times as long: features and targets linearly interpolated in time, mask and
+    """A copy of a take played `factor` times as long: features and targets linearly interpolated in time (deltas
+    scaled by 1 / factor, delta-deltas by 1 / factor^2, as the derivatives of the slower or faster speech), mask and
     valid true where both neighbouring frames are."""
     import numpy as np
 
@@ -118,18 +120,23 @@ def stretched(take, factor: float):
         return (a[lo] * (1 - w) + a[lo + 1] * w).astype(a.dtype)
 
     both = lambda a: a[lo] & a[lo + 1]  # noqa: E731
-    return replace(take, take=f"{take.take}@{factor}", features=mix(take.features), targets=mix(take.targets),
+    features = mix(take.features)
+    features[:, N_MFCC: 2 * N_MFCC] /= factor
+    features[:, 2 * N_MFCC: 3 * N_MFCC] /= factor ** 2
+    return replace(take, take=f"{take.take}@{factor}", features=features, targets=mix(take.targets),
                    mask=both(take.mask), valid=both(take.valid), padded=None, lpc=None)
 
 
 def tempo_folds(takes: list, folds: list[list[str]], epochs: int) -> dict:
-    """Out-of-fold predictions of the demo network when each fold's training takes also train as tempo copies."""
+    """Out-of-fold predictions of the demo network when each fold's training takes also train as tempo copies, for
+    epochs / (1 + len(TEMPI)) epochs: as many optimiser steps as the other variants take."""
     from training.crossval import fold_score
     from training.trainer import TrainConfig
 
     import motion as bench_motion
 
-    cfg = TrainConfig(**{**bench_motion.DEMO, "epochs": epochs, "patience": epochs, "w_vel": 1.0})
+    steps = max(1, round(epochs / (1 + len(TEMPI))))
+    cfg = TrainConfig(**{**bench_motion.DEMO, "epochs": steps, "patience": steps, "w_vel": 1.0})
     by = {t.take: t for t in takes}
     preds: dict = {}
     for fold in folds:
@@ -171,18 +178,19 @@ def main() -> int:
         takes, test = bench_motion.pool(shards[key])
         lower = bench_motion.mouth(shards[key])
         folds = take_folds([t.take for t in takes], args.folds)
+        fed = reads(takes, how)
         if how == "tempo":
             preds = tempo_folds(takes, folds, args.epochs)
         else:
-            preds = averaged(nets, reads(takes, how), folds, args.epochs)
-        rows[name] = {"features": features, "reads": how, "networks": [list(n) for n in nets], "dim": int(reads(takes[:1], how)[0].features.shape[1]),
+            preds = averaged(nets, fed, folds, args.epochs)
+        rows[name] = {"features": features, "reads": how, "networks": [list(n) for n in nets], "dim": int(fed[0].features.shape[1]),
                       **bench_motion.score(preds, takes, folds, lower), "seconds": round(time.monotonic() - t0)}
         r = rows[name]
         print(f"{name:>44}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)
     out = REPO / "bench" / "results" / "inputs.json"
     result = bench_motion.merged(out, {"folds": folds, "test_takes": test, "epochs": args.epochs}, rows,
-                                 bench_motion.command("python bench/inputs.py", args))
+                                 bench_motion.command("python bench/inputs.py", args), VARIANTS)
     out.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {out.relative_to(REPO)}")
     return 0

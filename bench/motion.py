@@ -1,6 +1,6 @@
 """Does the face move? The loss terms against cross-validation folds of real speech: RMSE gain and motion.
 
-Usage: python bench/motion.py [--folds 4] [--epochs 10] [--dir DIR] [--variants NAME,NAME]
+Usage: python bench/motion.py [--folds 4] [--epochs 10] [--dir DIR] [--variants NAME,NAME] [--without TAKE,TAKE]
 The five FACEGOOD takes (../shared/data/facegood-1114) go into a fresh workspace as bench/tune.py adds them; the
 shard stage splits them, and only the non-test takes are used: each variant (a network and its loss weights:
 velocity w_vel, spread w_spread) is trained on all folds but one and scored on the held-out fold, for a fixed
@@ -12,7 +12,8 @@ channels (the rig's lower face, truth std > 0.05) of each held-out take's predic
 Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
 them). Writes bench/results/motion.json and motion.png (gain against std ratio); with --variants, the other
 variants' rows stay from the last run on the same folds and epochs. For "ours + velocity 1" (the demo profile) the
-row lists each held-out take's moving mouth channels: truth std, r, std ratio and p99 ratio.
+row lists each held-out take's moving mouth channels: truth std, r, std ratio and p99 ratio. --without leaves takes
+out of the folds (ST1/take1 is FACEGOOD's 2_01, the demo's test take) and writes motion_without_<takes>.json/.png.
 """
 
 from __future__ import annotations
@@ -32,12 +33,13 @@ DEMO = {"model": "bilstm_attn", "hidden": 32, "lr": 1e-3, "w2": 0.0, "threads": 
         "input_noise": 0.3, "active_std": 0.005, "output_init": "mean"}  # the demo profile's network and training
 VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on the other folds ("slope", "spread") or
     # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains);
-    # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions
+    # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions; "seed 1": the network from seed 1
     "ours": ("bilstm_attn", {}, None),
     "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
     "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
     "ours + velocity 1 + spread gain": ("bilstm_attn", {"w_vel": 1.0}, "spread"),
     "ours + velocity 1 + 2 seeds": ("bilstm_attn", {"w_vel": 1.0}, "seeds"),
+    "ours + velocity 1 (seed 1)": ("bilstm_attn", {"w_vel": 1.0}, "seed 1"),
     "ours + velocity 1 + lstm + velocity 1 (mean)": ("bilstm_attn", {"w_vel": 1.0}, "lstm"),
     "ours + velocity 2": ("bilstm_attn", {"w_vel": 2.0}, None),
     "ours + velocity 1 + attention std 1": ("bilstm_attn", {"w_vel": 1.0, "attention_std": 1.0}, None),
@@ -89,7 +91,7 @@ def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], e
 
 def members(kind: str, post: str | None) -> list[tuple[str, int]]:
     """The (kind, seed) networks whose out-of-fold predictions a variant averages."""
-    return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)]}.get(post, [(kind, 0)])
+    return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)], "seed 1": [(kind, 1)]}.get(post, [(kind, 0)])
 
 
 def spread_gains(preds, truths, masks, mean):
@@ -142,22 +144,36 @@ def score(preds: dict, takes: list, folds: list[list[str]], lower) -> dict:
             **crossval.take_medians([crossval.motion_of([preds[t.take]], [t], lower) for t in held_all])}
 
 
+def commit() -> str:
+    """The checkout's commit (with '+' when its tracked files differ from it), or '' outside git."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(REPO), "diff", "--quiet", "HEAD", "--", "."], timeout=30).returncode
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return head + ("+" if head and dirty else "")
+
+
 def command(prefix: str, args: argparse.Namespace) -> str:
     """The command line that reproduces a run (its non-default options)."""
     return (prefix + (f" --folds {args.folds}" if args.folds != 4 else "") + (f" --epochs {args.epochs}" if args.epochs != 10 else "")
-            + (f" --variants '{args.variants}'" if args.variants else ""))
+            + (f" --variants '{args.variants}'" if args.variants else "") + (f" --without {args.without}" if getattr(args, "without", None) else ""))
 
 
-def merged(path: Path, setup: dict, rows: dict, cmd: str) -> dict:
-    """The results file's content after a run: each row names the command that measured it; the rows of variants not
-    run this time stay when the earlier file was measured on the same folds and epochs."""
-    rows = {name: {**row, "command": cmd} for name, row in rows.items()}
+def merged(path: Path, setup: dict, rows: dict, cmd: str, known: dict) -> dict:
+    """The results file's content after a run: each row names the command and commit that measured it; the rows of
+    variants not run this time stay when the earlier file was measured on the same folds and epochs and the variant is
+    still `known`."""
+    rows = {name: {**row, "command": cmd, "commit": commit()} for name, row in rows.items()}
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         old = {}
     same = isinstance(old, dict) and all(old.get(k) == v for k, v in setup.items()) and isinstance(old.get("variants"), dict)
-    kept = {name: row for name, row in old["variants"].items() if name not in rows} if same else {}
+    kept = {name: row for name, row in old["variants"].items() if name not in rows and name in known} if same else {}
     return {**setup, "variants": {**kept, **rows}}
 
 
@@ -202,9 +218,9 @@ def plot(rows: dict, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def fold_cli(doc: str, variants: dict) -> tuple[argparse.Namespace, list[str]]:
-    """The fold benches' options (--folds, --epochs, --dir, --variants) and the variants chosen; exits in one line
-    when the FACEGOOD takes are missing or a variant is unknown."""
+def fold_cli(doc: str, variants: dict, without: bool = False) -> tuple[argparse.Namespace, list[str]]:
+    """The fold benches' options (--folds, --epochs, --dir, --variants, and --without where the bench takes it) and
+    the variants chosen; exits in one line when the FACEGOOD takes are missing or a variant is unknown."""
     import tune as bench_tune
 
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -212,6 +228,9 @@ def fold_cli(doc: str, variants: dict) -> tuple[argparse.Namespace, list[str]]:
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--dir", help="workspace parent (default: a temporary folder)")
     ap.add_argument("--variants", help=f"comma-separated subset of: {', '.join(variants)}")
+    if without:
+        ap.add_argument("--without", help="comma-separated take ids left out of the folds (e.g. ST1/take1, 2_01: the "
+                        "demo's test take); results go to a file named for them")
     args = ap.parse_args()
     if not (bench_tune.FG / "bs_name.npy").is_file():
         raise SystemExit(f"{bench_tune.FG}: the FACEGOOD takes are not there")
@@ -223,7 +242,7 @@ def fold_cli(doc: str, variants: dict) -> tuple[argparse.Namespace, list[str]]:
 
 
 def main() -> int:
-    args, chosen = fold_cli(__doc__, VARIANTS)
+    args, chosen = fold_cli(__doc__, VARIANTS, without=True)
     import tune as bench_tune
 
     from training.folds import take_folds
@@ -233,6 +252,8 @@ def main() -> int:
     bench_tune.workspace(ws)
     bench_tune.a2f(ws, "run", "shard", "-j", "2")
     takes, test = pool(ws / "shards")
+    left_out = [t.strip() for t in args.without.split(",")] if args.without else []
+    takes = [t for t in takes if t.take not in left_out]
     lower = mouth(ws / "shards")
     folds = take_folds([t.take for t in takes], args.folds)
     rows, trained = {}, {}
@@ -255,11 +276,14 @@ def main() -> int:
         print(f"{name:>34}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)
     out = REPO / "bench" / "results"
-    result = merged(out / "motion.json", {"folds": folds, "test_takes": test, "epochs": args.epochs, "moving_std": MOTION_STD},
-                    rows, command("python bench/motion.py", args))
-    (out / "motion.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    plot(result["variants"], out / "motion.png")
-    print("wrote bench/results/motion.json and motion.png")
+    stem = "motion" + "".join(f"_without_{t.replace('/', '_')}" for t in left_out)
+    setup = {"folds": folds, "test_takes": test, "left_out": left_out, "epochs": args.epochs, "moving_std": MOTION_STD}
+    if not left_out:
+        del setup["left_out"]
+    result = merged(out / f"{stem}.json", setup, rows, command("python bench/motion.py", args), VARIANTS)
+    (out / f"{stem}.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    plot(result["variants"], out / f"{stem}.png")
+    print(f"wrote bench/results/{stem}.json and {stem}.png")
     return 0
 
 
