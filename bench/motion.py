@@ -174,7 +174,8 @@ def merged(path: Path, setup: dict, rows: dict, cmd: str, known: dict) -> dict:
         old = {}
     same = isinstance(old, dict) and all(old.get(k) == v for k, v in setup.items()) and isinstance(old.get("variants"), dict)
     kept = {name: row for name, row in old["variants"].items() if name not in rows and name in known} if same else {}
-    return {**setup, "variants": {**kept, **rows}}
+    every = {**kept, **rows}
+    return {**setup, "variants": {name: every[name] for name in known if name in every}}  # in the bench's order
 
 
 CHANNELS_OF = "ours + velocity 1"  # the variant (the demo profile's network and loss) whose channels are listed
