@@ -153,7 +153,7 @@ def averaged(nets: tuple, takes: list, folds: list[list[str]], epochs: int) -> d
 
     got = [bench_motion.out_of_fold(kind, {"w_vel": 1.0, "seed": seed, **extra}, takes, folds, epochs)[1]
            for kind, seed, extra in nets]
-    return {t: sum(g[t] for g in got) / len(got) for t in got[0]}
+    return bench_motion.mean_of(got)
 
 
 def main() -> int:

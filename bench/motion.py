@@ -89,6 +89,11 @@ def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], e
     return cross_validate(cfg, takes, folds, keep=preds), preds
 
 
+def mean_of(got: list[dict]) -> dict:
+    """Per take, the mean of several networks' out-of-fold predictions."""
+    return {t: sum(g[t] for g in got) / len(got) for t in got[0]}
+
+
 def members(kind: str, post: str | None) -> list[tuple[str, int]]:
     """The (kind, seed) networks whose out-of-fold predictions a variant averages."""
     return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)], "seed 1": [(kind, 1)]}.get(post, [(kind, 0)])
@@ -167,7 +172,8 @@ def merged(path: Path, setup: dict, rows: dict, cmd: str, known: dict) -> dict:
     """The results file's content after a run: each row names the command and commit that measured it; the rows of
     variants not run this time stay when the earlier file was measured on the same folds and epochs and the variant is
     still `known`."""
-    rows = {name: {**row, "command": cmd, "commit": commit()} for name, row in rows.items()}
+    measured_at = commit()
+    rows = {name: {**row, "command": cmd, "commit": measured_at} for name, row in rows.items()}
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -267,7 +273,7 @@ def main() -> int:
             if key not in trained:  # a post-hoc variant reuses its networks' out-of-fold predictions
                 trained[key] = out_of_fold(member, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
             got.append(trained[key])
-        preds = {t: sum(g[t] for g in got) / len(got) for t in got[0]}
+        preds = mean_of(got)
         preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else preds
         rows[name] = {"model": kind, **weights, **({"post": post} if post else {}), **score(preds, takes, folds, lower),
                       "seconds": round(time.monotonic() - t0)}
