@@ -104,32 +104,12 @@ def formants(take: str, n: int):
     return np.nan_to_num(np.array(cols, dtype=np.float64).T).astype(np.float32)
 
 
-def stretched(take, factor: float):
-    """A copy of a take played `factor` times as long: features and targets linearly interpolated in time (deltas
-    scaled by 1 / factor, delta-deltas by 1 / factor^2, as the derivatives of the slower or faster speech), mask and
-    valid true where both neighbouring frames are."""
-    import numpy as np
-
-    n = len(take.valid)
-    m = max(2, int(round(n * factor)))
-    x = np.minimum(np.arange(m) / factor, n - 1)
-    lo = np.minimum(x.astype(int), n - 2)
-    w = (x - lo)[:, None].astype(np.float32)
-
-    def mix(a):
-        return (a[lo] * (1 - w) + a[lo + 1] * w).astype(a.dtype)
-
-    both = lambda a: a[lo] & a[lo + 1]  # noqa: E731
-    features = mix(take.features)
-    features[:, N_MFCC: 2 * N_MFCC] /= factor
-    features[:, 2 * N_MFCC: 3 * N_MFCC] /= factor ** 2
-    return replace(take, take=f"{take.take}@{factor}", features=features, targets=mix(take.targets),
-                   mask=both(take.mask), valid=both(take.valid), padded=None, lpc=None)
-
-
 def tempo_folds(takes: list, folds: list[list[str]], epochs: int) -> dict:
-    """Out-of-fold predictions of the demo network when each fold's training takes also train as tempo copies, for
-    epochs / (1 + len(TEMPI)) epochs: as many optimiser steps as the other variants take."""
+    """Out-of-fold predictions of the demo network when each fold's training takes also train as tempo copies
+    (training/tempo.py), for epochs / (1 + len(TEMPI)) full passes over takes and copies: as many optimiser steps as
+    the other variants take (the training setting `tempo` instead draws each epoch's runs from takes and copies,
+    bench/motion.py)."""
+    from training import tempo
     from training.crossval import fold_score
     from training.trainer import TrainConfig
 
@@ -138,12 +118,12 @@ def tempo_folds(takes: list, folds: list[list[str]], epochs: int) -> dict:
     steps = max(1, round(epochs / (1 + len(TEMPI))))
     cfg = TrainConfig(**{**bench_motion.DEMO, "epochs": steps, "patience": steps, "w_vel": 1.0})
     by = {t.take: t for t in takes}
+    orders = tempo.derivative_orders(takes[0].features.shape[1], N_MFCC, 2)
     preds: dict = {}
     for fold in folds:
         rest = [t for t in takes if t.take not in fold]
         with tempfile.TemporaryDirectory(prefix="a2f-tempo-") as tmp:
-            fold_score(cfg, rest + [stretched(t, f) for t in rest for f in TEMPI], [by[t] for t in fold], Path(tmp),
-                       keep=preds)
+            fold_score(cfg, rest + tempo.copies(rest, TEMPI, orders), [by[t] for t in fold], Path(tmp), keep=preds)
     return preds
 
 

@@ -3,7 +3,7 @@
 Usage: python bench/motion.py [--folds 4] [--epochs 10] [--dir DIR] [--variants NAME,NAME] [--without TAKE,TAKE]
 The five FACEGOOD takes (../shared/data/facegood-1114) go into a fresh workspace as bench/tune.py adds them; the
 shard stage splits them, and only the non-test takes are used: each variant (a network and its loss weights:
-velocity w_vel, spread w_spread) is trained on all folds but one and scored on the held-out fold, for a fixed
+velocity w_vel, spread w_spread, or other training settings such as tempo copies) is trained on all folds but one and scored on the held-out fold, for a fixed
 number of epochs (no early stopping: the held-out fold chooses nothing), by training.crossval.cross_validate.
 The "gain" variants scale each fold's predictions by a post-hoc per-channel output gain fitted on the other
 folds' out-of-fold predictions (fold gain: output_gain's least-squares slope; spread gain: truth std over
@@ -12,7 +12,8 @@ channels (the rig's lower face, truth std > 0.05) of each held-out take's predic
 Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
 them). Writes bench/results/motion.json and motion.png (gain against std ratio); with --variants, the other
 variants' rows stay from the last run on the same folds and epochs. For "ours + velocity 1" (the demo profile) the
-row lists each held-out take's moving mouth channels: truth std, r, std ratio and p99 ratio. --without leaves takes
+row lists each held-out take's moving mouth channels: truth std, r, std ratio and p99 ratio, and the take's median
+r with the prediction shifted by -6 to 6 frames (r_by_lag). --without leaves takes
 out of the folds (ST1/take1 is FACEGOOD's 2_01, the demo's test take) and writes motion_without_<takes>.json/.png.
 """
 
@@ -33,7 +34,8 @@ DEMO = {"model": "bilstm_attn", "hidden": 32, "lr": 1e-3, "w2": 0.0, "threads": 
         "input_noise": 0.3, "active_std": 0.005, "output_init": "mean"}  # the demo profile's network and training
 VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on the other folds ("slope", "spread") or
     # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains);
-    # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions; "seed 1": the network from seed 1
+    # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions; "seed 1": the network from seed 1;
+    # "smooth S": the predictions through a Gaussian of S frames along time ("seeds, smooth S": of the two seeds' mean)
     "ours": ("bilstm_attn", {}, None),
     "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
     "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
@@ -47,6 +49,17 @@ VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on t
     "ours + velocity 1 + spread 0.1": ("bilstm_attn", {"w_vel": 1.0, "w_spread": 0.1}, None),
     "lstm": ("lstm", {}, None),
     "lstm + velocity 1": ("lstm", {"w_vel": 1.0}, None),
+    "ours + velocity 1 + tempo 0.9 / 1.1": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, None),
+    "ours + velocity 1 + tempo 0.8 / 1.2": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.8, 1.2)}, None),
+    "ours + velocity 1 + tempo 0.8 / 0.9 / 1.1 / 1.2": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.8, 0.9, 1.1, 1.2)}, None),
+    "ours + velocity 1 + tempo 0.9 / 1.1 (seed 1)": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, "seed 1"),
+    "ours + velocity 1 + tempo 0.8 / 0.9 / 1.1 / 1.2 (seed 1)": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.8, 0.9, 1.1, 1.2)},
+                                                                "seed 1"),
+    "ours + velocity 1 + tempo 0.9 / 1.1 + 2 seeds": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, "seeds"),
+    "lstm + velocity 1 + tempo 0.9 / 1.1": ("lstm", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, None),
+    "ours + velocity 1 + smoothed (gaussian 1 frame)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 1"),
+    "ours + velocity 1 + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 2"),
+    "ours + velocity 1 + 2 seeds + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "seeds, smooth 2"),
 }
 
 
@@ -96,7 +109,20 @@ def mean_of(got: list[dict]) -> dict:
 
 def members(kind: str, post: str | None) -> list[tuple[str, int]]:
     """The (kind, seed) networks whose out-of-fold predictions a variant averages."""
+    post = (post or "").split(",")[0]
     return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)], "seed 1": [(kind, 1)]}.get(post, [(kind, 0)])
+
+
+def smoothed(preds: dict, post: str | None) -> dict:
+    """With a post step "smooth S" (last of the variant's comma-separated steps), every take's prediction through a
+    Gaussian of S frames' std along time (edges repeated); else the predictions."""
+    from scipy.ndimage import gaussian_filter1d
+
+    last = (post or "").split(",")[-1].strip()
+    if not last.startswith("smooth "):
+        return preds
+    sigma = float(last.split()[1])
+    return {t: gaussian_filter1d(p.astype("float64"), sigma, axis=0, mode="nearest").astype(p.dtype) for t, p in preds.items()}
 
 
 def spread_gains(preds, truths, masks, mean):
@@ -203,6 +229,29 @@ def channel_rows(preds: dict, takes: list, lower, names: list[str]) -> dict:
     return out
 
 
+LAGS = range(-6, 7)  # frames the prediction is shifted by against the truth (positive: the prediction later)
+
+
+def lag_profile(preds: dict, takes: list, lower) -> dict:
+    """Per held-out take, the median r over its moving mouth channels with the prediction shifted by each of LAGS
+    frames: where it peaks tells whether the curves and the audio are in step."""
+    import numpy as np
+
+    from training.tables import MOTION_STD
+
+    out = {}
+    for t in takes:
+        y, p, v = t.targets / 100.0, preds[t.take], t.valid
+        chans = [j for j in range(y.shape[1]) if lower[j] and y[v, j].std() > MOTION_STD]
+        row = {}
+        for lag in LAGS:
+            a, b = (p[lag:], y[: len(y) - lag]) if lag >= 0 else (p[:lag], y[-lag:])
+            ok = v[lag:] & v[: len(v) - lag] if lag >= 0 else v[:lag] & v[-lag:]
+            row[str(lag)] = round(float(np.median([np.corrcoef(a[ok, j], b[ok, j])[0, 1] for j in chans])), 3) if chans else None
+        out[t.take] = row
+    return out
+
+
 def plot(rows: dict, path: Path) -> None:
     """Gain below the mean pose against the median std ratio, one numbered point per variant, named in the legend."""
     import matplotlib
@@ -274,11 +323,12 @@ def main() -> int:
                 trained[key] = out_of_fold(member, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
             got.append(trained[key])
         preds = mean_of(got)
-        preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else preds
+        preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else smoothed(preds, post)
         rows[name] = {"model": kind, **weights, **({"post": post} if post else {}), **score(preds, takes, folds, lower),
                       "seconds": round(time.monotonic() - t0)}
         if name == CHANNELS_OF:
             rows[name]["channels"] = channel_rows(preds, takes, lower, channel_names(ws / "shards"))
+            rows[name]["r_by_lag"] = lag_profile(preds, takes, lower)
         r = rows[name]
         print(f"{name:>34}: {100 * r['gain']:5.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, "
               f"r {r['r']:.2f}, p99 ratio {r['p99_ratio']:.2f} ({r['seconds']} s)", flush=True)

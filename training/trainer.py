@@ -12,10 +12,13 @@ from typing import Callable
 import numpy as np
 import torch
 
+from dataset.features.lpc import SUBFRAMES
+from dataset.features.mfcc import FeatureParams
 from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
 
 from . import checkpoint as ckpt
-from .inputs import inputs, reach, window
+from . import tempo
+from .inputs import inputs, reach, source, window
 from .items import DEFAULT_HIDDEN
 from .losses import total_loss
 from .models.nets import build
@@ -47,10 +50,11 @@ class TrainConfig:
     ensemble: int = 1  # networks trained alike from seeds seed, seed + 1, ...; the model averages them
     attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
+    tempo: tuple[float, ...] | None = None  # training takes also train as copies this many times as long (training/tempo.py)
 
 
-LATER_FIELDS = ("w_vel", "w_spread", "window_future")  # TrainConfig fields added after checkpoints were first written
-SET_ONLY = ("window_future",)  # fields a checkpoint records only when set: a model of their default is written as before
+LATER_FIELDS = ("w_vel", "w_spread", "window_future", "tempo")  # TrainConfig fields added after checkpoints were first written
+SET_ONLY = ("window_future", "tempo")  # fields a checkpoint records only when set: a model of their default is written as before
 
 
 def settings_key(config: dict) -> dict:
@@ -71,7 +75,10 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     when window_future does not fit that window."""
     known = {f.name for f in fields(TrainConfig)} - {"model", "hidden"}
     size = hidden if hidden is not None else DEFAULT_HIDDEN.get(kind, TrainConfig.hidden)
-    return kind_window(TrainConfig(model=kind, hidden=size, **{k: v for k, v in settings.items() if k in known}))
+    chosen = {k: v for k, v in settings.items() if k in known}
+    if "tempo" in chosen:
+        chosen["tempo"] = tempo.factors(chosen["tempo"])
+    return kind_window(TrainConfig(model=kind, hidden=size, **chosen))
 
 
 def kind_window(cfg: TrainConfig) -> TrainConfig:
@@ -189,8 +196,10 @@ class _Run:
     state: dict  # epoch, best_val, best_epoch, history: what a checkpoint resumes
 
 
-def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Callable[[str], None]) -> _Run:
-    """Seed, build the network and optimiser, and resume them from `last` when it exists."""
+def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Callable[[str], None],
+           copies: list[TakeArrays] | None = None) -> _Run:
+    """Seed, build the network and optimiser, and resume them from `last` when it exists. The batches also draw on
+    `copies` (tempo copies) at as many runs per epoch as `train_takes` alone give; statistics are the takes' own."""
     rank, world = _dist()
     device = device_for(rank)
     torch.manual_seed(cfg.seed)
@@ -219,12 +228,31 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
     model = net
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    runs = ContiguousRuns(train_takes, run_length=cfg.run_length, window=cfg.window, seed=cfg.seed, future=cfg.window_future)
+    runs = ContiguousRuns(list(train_takes) + list(copies or []), run_length=cfg.run_length, window=cfg.window, seed=cfg.seed,
+                          future=cfg.window_future, per_epoch=run_count(train_takes, cfg.run_length) if copies else None)
     runs.shard(rank, world)
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
     recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
     return _Run(cfg, net, model, opt, runs, loader, device, mean, std, mean.to(device), std.to(device),
                 (~net.fixed).to(device), recorded, rank, world, state)  # fixed channels carry no loss
+
+
+def run_count(takes: list[TakeArrays], run_length: int) -> int:
+    """How many runs of `run_length` frames an epoch over `takes` draws."""
+    return sum(max(0, (len(t.valid) - run_length) // run_length + 1) for t in takes)
+
+
+def tempo_copies(cfg: TrainConfig, takes: list[TakeArrays], meta: dict | None) -> list[TakeArrays]:
+    """The takes' tempo copies (none unless cfg.tempo), derivative columns scaled by the layout of the shards' feature
+    params in `meta` (FeatureParams' defaults where it has none; LPC columns are no derivatives)."""
+    if not cfg.tempo or not takes:
+        return []
+    dim = takes[0].features.shape[1]
+    if source(cfg.model).column == "lpc":  # rows of SUBFRAMES sub-frames, no derivatives
+        return tempo.copies(takes, cfg.tempo, tempo.derivative_orders(dim, None, 0), SUBFRAMES)
+    feats = (meta or {}).get("features") or {}  # a manifest records every FeatureParams field; else the defaults
+    n_mfcc, deltas = int(feats.get("n_mfcc", FeatureParams.n_mfcc)), int(feats.get("deltas", FeatureParams.deltas))
+    return tempo.copies(takes, cfg.tempo, tempo.derivative_orders(dim, n_mfcc, deltas))
 
 
 def _run_epoch(run: _Run, epoch: int, progress: Callable[[dict], None] | None) -> tuple[list[float], int, float, int]:
@@ -290,11 +318,15 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     resumes where it was and ends as an uninterrupted one would (CPU, same seed). `meta` (the rig and
     the feature params of the shards) is stored in every checkpoint, for inference and export. With
     `keep_last` (a refit: no validation takes), best.pt is the last epoch's model. The network reads what its kind
-    reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`.
+    reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`. With cfg.tempo the batches also draw
+    on tempo copies of the training takes (training/tempo.py), at the same number of steps per epoch.
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
     cfg = kind_window(cfg)
-    run = _setup(cfg, train_takes, out / "last.pt", log)
+    copies = tempo_copies(cfg, train_takes, meta)
+    if copies:
+        log(f"tempo copies at {', '.join(f'{f:g}x' for f in cfg.tempo)}: {len(copies)} more takes, as many steps per epoch")
+    run = _setup(cfg, train_takes, out / "last.pt", log, copies)
     state = run.state
     t_start = time.monotonic()
     epochs_run = 0

@@ -66,7 +66,7 @@ def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, An
 
 
 def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log,
-           lower=None) -> tuple[dict, list]:
+           lower=None, features: dict | None = None) -> tuple[dict, list]:
     """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE."""
     import optuna
 
@@ -107,7 +107,7 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
         record = {"number": trial.number, "params": chosen, "state": "pruned", "cv": None}
         results.append(record)
         try:
-            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold, lower=lower)
+            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold, lower=lower, features=features)
         except optuna.TrialPruned:
             log(f"trial {trial.number}: pruned after epoch {last['step']} of the first fold")
             raise
@@ -165,6 +165,13 @@ def _mouth(view_path: Path, view: dict):
     return np.array(Rig.from_dict(manifest["rigs"][rigs.pop()], "shards manifest").recorded("lower"), bool)
 
 
+def _features(view_path: Path) -> dict:
+    """The feature params of the shards the actor's view file sits in (tempo copies read their layout)."""
+    from dataset.shards.loader import read_manifest
+
+    return dict(read_manifest(view_path.parent.parent)["features"])
+
+
 def explicit(params: dict[str, Any], actor: str) -> dict[str, Any]:
     """The actor's own settings (train.actors.ACTOR): they win over the search."""
     return dict(((params.get("train") or {}).get("actors") or {}).get(actor) or {})
@@ -204,7 +211,8 @@ def run(params: dict[str, Any], ctx) -> None:
         how = search
         if on_ray():
             from .tune_ray import search_on_ray as how
-        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(ctx.deps[0], view))
+        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(ctx.deps[0], view),
+                            _features(ctx.deps[0]))
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),
                      "all set by the actor" if fixed else "empty")

@@ -33,17 +33,18 @@ def _ray_space(dims: list[Dimension]) -> dict[str, Any]:
     return out
 
 
-def _trial(chosen: dict[str, Any], takes=None, folds=None, base=None, kind=None, hidden=None, fixed=None, lower=None) -> None:
+def _trial(chosen: dict[str, Any], takes=None, folds=None, base=None, kind=None, hidden=None, fixed=None, lower=None,
+           features=None) -> None:
     """One trial, on whichever node Ray placed it: the folds' scores as the trial's result."""
     from ray import tune
 
     cfg = config(kind, hidden, {**base, **chosen, **fixed})
-    cv = cross_validate(cfg, takes, folds, lower=lower)
+    cv = cross_validate(cfg, takes, folds, lower=lower, features=features)
     tune.report({"ratio": cv["ratio_mean"], "cv": json.dumps(cv), "pid": os.getpid()})
 
 
 def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log,
-                  lower=None) -> tuple[dict, list]:
+                  lower=None, features: dict | None = None) -> tuple[dict, list]:
     """Run the study through Ray Tune; returns (best record, records in trial order) like the local search."""
     from ray import tune
     from ray.tune.search import ConcurrencyLimiter
@@ -57,7 +58,8 @@ def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, op
                             points_to_evaluate=[default] if default is not None else None)
     searcher = ConcurrencyLimiter(searcher, max_concurrent=width, batch=True)
     trainable = tune.with_resources(tune.with_parameters(_trial, takes=takes, folds=folds, base=base, kind=kind,
-                                                         hidden=hidden, fixed=fixed, lower=lower), {"cpu": threads})
+                                                         hidden=hidden, fixed=fixed, lower=lower, features=features),
+                                 {"cpu": threads})
     log(f"Ray Tune: {opts['trials']} trial(s) in batches of {width} on the cluster")
     with tempfile.TemporaryDirectory(prefix="a2f-raytune-") as tmp:
         tuner = tune.Tuner(trainable, param_space=_ray_space(dims), tune_config=tune.TuneConfig(search_alg=searcher, num_samples=opts["trials"]),

@@ -72,6 +72,8 @@ train:
   models: []
   actors: {}                # per-actor settings over the profile's and over the tune stage's choice, e.g. FG: {lr: 0.001}
   profiles:                 # demo's ensemble: 2 (each network the mean of 2 seeds): on FG's folds +1.5 points, r +0.02 (bench/motion.py)
+    # tempo (off): e.g. tempo: [0.8, 0.9, 1.1, 1.2] also trains on slower/faster copies of the training takes at as
+    # many steps; on FG's folds +0.5 to +1.0 point over two seeds, r within 0.02: within seed noise (bench/motion.py);
     demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, w_vel: 1.0, patience: 4, seed: 0, threads: 1,
            window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
            tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},

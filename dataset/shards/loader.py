@@ -427,13 +427,14 @@ class ContiguousRuns(IterableDataset):
 
     Each item is (windows (R, 64, dim), targets (R, channels), mask (R, channels), valid (R,)), each window holding
     `future` frames after its frame (None: centred). Takes are shared out between DataLoader workers; the order is
-    shuffled per epoch from `seed` and `epoch`.
+    shuffled per epoch from `seed` and `epoch`; with `per_epoch`, an epoch serves only the first that many runs of it.
     """
 
     def __init__(self, takes: list[TakeArrays], run_length: int = 32, window: int = 64, shuffle: bool = True,
-                 seed: int = 0, future: int | None = None) -> None:
+                 seed: int = 0, future: int | None = None, per_epoch: int | None = None) -> None:
         check_one_rig(takes)
         self.takes = takes
+        self.per_epoch = per_epoch  # None: every run each epoch; else the first this many of the epoch's order
         self.run_length = run_length
         self.window = window
         self.shuffle = shuffle
@@ -456,7 +457,7 @@ class ContiguousRuns(IterableDataset):
         if self.shuffle:
             rng = np.random.default_rng([self.seed, self.epoch])
             rng.shuffle(out)
-        return out
+        return out if self.per_epoch is None else out[: self.per_epoch]
 
     def __iter__(self):
         runs = self.runs()
