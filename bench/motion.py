@@ -35,7 +35,8 @@ DEMO = {"model": "bilstm_attn", "hidden": 32, "lr": 1e-3, "w2": 0.0, "threads": 
 VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on the other folds ("slope", "spread") or
     # "seeds": the mean of two networks' predictions, from seeds 0 and 1 (what the profile's `ensemble: 2` trains);
     # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions; "seed 1": the network from seed 1;
-    # "smooth S": the predictions through a Gaussian of S frames along time ("seeds, smooth S": of the two seeds' mean)
+    # "smooth S": the predictions through a Gaussian of S frames along time ("seeds, smooth S": of the two seeds' mean);
+    # "idle[, seed 1]": trained on idle_masked takes (per take, the channels the animator left still carry no loss)
     "ours": ("bilstm_attn", {}, None),
     "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
     "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
@@ -57,6 +58,8 @@ VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on t
                                                                 "seed 1"),
     "ours + velocity 1 + tempo 0.9 / 1.1 + 2 seeds": ("bilstm_attn", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, "seeds"),
     "lstm + velocity 1 + tempo 0.9 / 1.1": ("lstm", {"w_vel": 1.0, "tempo": (0.9, 1.1)}, None),
+    "ours + velocity 1 + idle channels left out per take": ("bilstm_attn", {"w_vel": 1.0}, "idle"),
+    "ours + velocity 1 + idle channels left out per take (seed 1)": ("bilstm_attn", {"w_vel": 1.0}, "idle, seed 1"),
     "ours + velocity 1 + smoothed (gaussian 1 frame)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 1"),
     "ours + velocity 1 + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 2"),
     "ours + velocity 1 + 2 seeds + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "seeds, smooth 2"),
@@ -109,8 +112,20 @@ def mean_of(got: list[dict]) -> dict:
 
 def members(kind: str, post: str | None) -> list[tuple[str, int]]:
     """The (kind, seed) networks whose out-of-fold predictions a variant averages."""
-    post = (post or "").split(",")[0]
+    post = (post or "").removeprefix("idle").strip(" ,").split(",")[0] or None
     return {"seeds": [(kind, 0), (kind, 1)], "lstm": [(kind, 0), ("lstm", 0)], "seed 1": [(kind, 1)]}.get(post, [(kind, 0)])
+
+
+IDLE_STD = 0.005  # "idle": a channel whose std over a training take is at most this carries no loss in that take
+
+
+def idle_masked(takes: list) -> list:
+    """The takes with each channel the animator left still in a take (std over its valid frames <= IDLE_STD) out of
+    that take's mask: the network is not taught that a control the animator did not use there stays at rest. Only
+    training reads these masks; scores are on the takes as recorded."""
+    from dataclasses import replace
+
+    return [replace(t, mask=t.mask & (t.targets[t.valid].std(axis=0) / 100.0 > IDLE_STD)[None, :]) for t in takes]
 
 
 def smoothed(preds: dict, post: str | None) -> dict:
@@ -317,10 +332,11 @@ def main() -> int:
         t0 = time.monotonic()
         kind, weights, post = VARIANTS[name]
         got = []
+        fed = idle_masked(takes) if (post or "").startswith("idle") else takes
         for member, seed in members(kind, post):
-            key = (member, seed, tuple(sorted(weights.items())))
+            key = (member, seed, tuple(sorted(weights.items())), fed is takes)
             if key not in trained:  # a post-hoc variant reuses its networks' out-of-fold predictions
-                trained[key] = out_of_fold(member, {**weights, "seed": seed}, takes, folds, args.epochs)[1]
+                trained[key] = out_of_fold(member, {**weights, "seed": seed}, fed, folds, args.epochs)[1]
             got.append(trained[key])
         preds = mean_of(got)
         preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else smoothed(preds, post)
