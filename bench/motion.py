@@ -252,12 +252,13 @@ def lag_profile(preds: dict, takes: list, lower) -> dict:
     frames: where it peaks tells whether the curves and the audio are in step."""
     import numpy as np
 
+    from training import motion
     from training.tables import MOTION_STD
 
     out = {}
     for t in takes:
         y, p, v = t.targets / 100.0, preds[t.take], t.valid
-        chans = [j for j in range(y.shape[1]) if lower[j] and y[v, j].std() > MOTION_STD]
+        chans = [j for j in range(y.shape[1]) if lower[j] and motion.truth_std([t], j) > MOTION_STD]
         row = {}
         for lag in LAGS:
             a, b = (p[lag:], y[: len(y) - lag]) if lag >= 0 else (p[:lag], y[-lag:])

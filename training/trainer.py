@@ -14,7 +14,7 @@ import torch
 
 from dataset.features.lpc import SUBFRAMES
 from dataset.features.mfcc import FeatureParams
-from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays
+from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays, run_starts
 
 from . import checkpoint as ckpt
 from . import tempo
@@ -239,7 +239,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
 
 def run_count(takes: list[TakeArrays], run_length: int) -> int:
     """How many runs of `run_length` frames an epoch over `takes` draws."""
-    return sum(max(0, (len(t.valid) - run_length) // run_length + 1) for t in takes)
+    return sum(len(run_starts(len(t.valid), run_length)) for t in takes)
 
 
 def tempo_copies(cfg: TrainConfig, takes: list[TakeArrays], meta: dict | None) -> list[TakeArrays]:

@@ -151,25 +151,17 @@ def _actor_takes(view_path: Path, actor: str):
     return sorted(takes, key=lambda t: t.take), view
 
 
-def _mouth(view_path: Path, view: dict):
-    """The lower-face (mouth and jaw) mask of the rig of the actor's subsets; None when they are on several rigs."""
+def _mouth(manifest: dict, view: dict):
+    """The lower-face (mouth and jaw) mask of the rig of the actor's subsets (in the shards' manifest); None when they
+    are on several rigs."""
     import numpy as np
 
     from capture.rigs import Rig
-    from dataset.shards.loader import read_manifest
 
-    manifest = read_manifest(view_path.parent.parent)
     rigs = {manifest["subsets"][s]["rig"] for s in view["subsets"] if s in manifest["subsets"]}
     if len(rigs) != 1:
         return None
     return np.array(Rig.from_dict(manifest["rigs"][rigs.pop()], "shards manifest").recorded("lower"), bool)
-
-
-def _features(view_path: Path) -> dict:
-    """The feature params of the shards the actor's view file sits in (tempo copies read their layout)."""
-    from dataset.shards.loader import read_manifest
-
-    return dict(read_manifest(view_path.parent.parent)["features"])
 
 
 def explicit(params: dict[str, Any], actor: str) -> dict[str, Any]:
@@ -211,8 +203,11 @@ def run(params: dict[str, Any], ctx) -> None:
         how = search
         if on_ray():
             from .tune_ray import search_on_ray as how
-        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(ctx.deps[0], view),
-                            _features(ctx.deps[0]))
+        from dataset.shards.loader import read_manifest
+
+        manifest = read_manifest(ctx.deps[0].parent.parent)  # the shards the actor's view file sits in
+        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(manifest, view),
+                            dict(manifest["features"]))  # the features' layout: tempo copies scale its deltas
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),
                      "all set by the actor" if fixed else "empty")

@@ -422,6 +422,11 @@ def collate_batch(batch):
     return batch
 
 
+def run_starts(frames: int, run_length: int) -> range:
+    """First frames of the runs of `run_length` consecutive frames that a take of `frames` frames is cut into."""
+    return range(0, frames - run_length + 1, run_length)
+
+
 class ContiguousRuns(IterableDataset):
     """Runs of `run_length` consecutive frames of one take, for losses between adjacent frames.
 
@@ -453,7 +458,7 @@ class ContiguousRuns(IterableDataset):
 
     def runs(self) -> list[tuple[int, int]]:
         """(take index, first frame) of every run, in this epoch's order."""
-        out = [(ti, k) for ti, t in enumerate(self.takes) for k in range(0, len(t.valid) - self.run_length + 1, self.run_length)]
+        out = [(ti, k) for ti, t in enumerate(self.takes) for k in run_starts(len(t.valid), self.run_length)]
         if self.shuffle:
             rng = np.random.default_rng([self.seed, self.epoch])
             rng.shuffle(out)
