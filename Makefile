@@ -51,4 +51,4 @@ bench: $(STAMP)
 	$(PY) bench/scale.py
 
 clean-workspace:
-	rm -rf .a2f logs fixtures raw imported aligned features shards tuned models reports pipelines.lock catalog.yaml
+	rm -rf .a2f logs fixtures raw imported aligned features shards pretrained tuned models reports pipelines.lock catalog.yaml

@@ -25,11 +25,11 @@ def mean_pose_rmse(train_takes: list[TakeArrays], held: list[TakeArrays]) -> flo
 
 def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeArrays], work: Path,
                on_epoch: Callable[[int, float], None] | None = None,
-               keep: dict[str, np.ndarray] | None = None, features: dict | None = None) -> dict:
+               keep: dict[str, np.ndarray] | None = None, features: dict | None = None, start: Path | None = None) -> dict:
     """Train for cfg.epochs (no early stopping: the held-out fold chooses nothing) and score the last epoch.
 
     With `keep`, the last epoch's predictions of the held-out takes go into it by take id. `features` (the shards'
-    feature params) tells tempo copies which columns are deltas."""
+    feature params) tells tempo copies which columns are deltas; `start`: the pretrained checkpoint it starts from."""
     base = mean_pose_rmse(train_takes, held)
 
     def progress(event: dict) -> None:
@@ -37,7 +37,7 @@ def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeA
             on_epoch(int(event["epoch"]), float(event["val_rmse"]) / base)
 
     summary = train(cfg, train_takes, held, work, progress=progress, log=lambda _msg: None, keep_last=True,
-                    meta={"features": features} if features is not None else None)
+                    meta={"features": features} if features is not None else None, start=start)
     final = float(summary["best_val"])
     if keep is not None:
         keep.update(zip((t.take for t in held), held_predictions(cfg, held, work / "best.pt")))
@@ -62,10 +62,10 @@ def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path)
 def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[str]],
                    on_epoch: EpochHook | None = None, on_fold: Callable[[int, dict], None] | None = None,
                    keep: dict[str, np.ndarray] | None = None, lower: np.ndarray | None = None,
-                   features: dict | None = None) -> dict:
+                   features: dict | None = None, start: Path | None = None) -> dict:
     """Scores of `cfg` over the folds: per fold, and their mean and spread of RMSE / mean-pose RMSE, and the motion
     of the out-of-fold predictions over the mouth channels `lower` (with `keep`, those predictions by take id);
-    `features`: the shards' feature params (fold_score)."""
+    `features`: the shards' feature params, `start`: the pretrained checkpoint every fold starts from (fold_score)."""
     by_id = {t.take: t for t in takes}
     ids = [t.take for t in takes]
     scores, preds = [], ({} if keep is None else keep)
@@ -74,7 +74,7 @@ def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[s
         rest = [by_id[t] for t in without(ids, fold)]
         with tempfile.TemporaryDirectory(prefix="a2f-cv-") as tmp:
             hook = (lambda epoch, ratio, i=i: on_epoch(i, epoch, ratio)) if on_epoch else None
-            score = {"fold": i, "held_out": fold, **fold_score(cfg, rest, held, Path(tmp), hook, preds, features)}
+            score = {"fold": i, "held_out": fold, **fold_score(cfg, rest, held, Path(tmp), hook, preds, features, start)}
         scores.append(score)
         if on_fold is not None:
             on_fold(i, score)

@@ -91,15 +91,16 @@ def _fit_ridge(takes: list[TakeArrays], out: Path, channels: np.ndarray, setting
 
 
 def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], work: Path,
-                 meta: dict, log, progress) -> tuple[dict, Path]:
+                 meta: dict, log, progress, start: Path | None = None) -> tuple[dict, Path]:
     """Train with early stopping on the validation takes; with `refit`, then afresh on train + validation takes
-    for the epoch count validation chose; with `ensemble` N, N such networks from seeds seed .. seed + N - 1.
-    Returns the summary and the folder holding best.pt and last.pt."""
+    for the epoch count validation chose; with `ensemble` N, N such networks from seeds seed .. seed + N - 1; every
+    run starts from the pretrained checkpoint `start` when given. Returns the summary and the folder holding best.pt
+    and last.pt."""
     if cfg.output_gain not in ("none", "validation"):
         raise ValueError(f"params.yaml: output_gain: {cfg.output_gain!r} is not none or validation")
     if not (cfg.refit and val_takes) and cfg.ensemble <= 1:
         work.mkdir(parents=True, exist_ok=True)
-        summary = train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta)
+        summary = train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta, start=start)
         gains = _gains(cfg, work, train_takes, val_takes, log)
         _set_gains([work], gains)
         return {**summary, **({"output_gain": _gain_summary(gains)} if gains is not None else {})}, work
@@ -108,7 +109,7 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
     n = max(cfg.ensemble, 1)
     refit = bool(cfg.refit and val_takes)
     plan = _Plan(progress, cfg.epochs * (1 + (n if refit else n - 1)))
-    chosen = train(cfg, train_takes, val_takes, select, progress=plan.phase(), log=log, meta=meta)
+    chosen = train(cfg, train_takes, val_takes, select, progress=plan.phase(), log=log, meta=meta, start=start)
     gains = _gains(cfg, select, train_takes, val_takes, log)
     if gains is not None:
         chosen = {**chosen, "output_gain": _gain_summary(gains)}
@@ -123,13 +124,14 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
             folder = work / f"refit-{i}"
             folder.mkdir(parents=True, exist_ok=True)
             summaries.append(train(replace(member, epochs=epochs, patience=epochs + 1), train_takes + val_takes, [], folder,
-                                   progress=plan.phase(), log=log, meta=meta, keep_last=True))
+                                   progress=plan.phase(), log=log, meta=meta, keep_last=True, start=start))
         elif i == 0:
             folder, summaries = select, [chosen]
         else:
             folder = work / f"member-{i}"
             folder.mkdir(parents=True, exist_ok=True)
-            summaries.append(train(member, train_takes, val_takes, folder, progress=plan.phase(), log=log, meta=meta))
+            summaries.append(train(member, train_takes, val_takes, folder, progress=plan.phase(), log=log, meta=meta,
+                                   start=start))
         folders.append(folder)
     _set_gains(folders, gains)
     if len(folders) == 1:
@@ -216,12 +218,13 @@ def _combine(folders: list[Path], select: Path, out: Path, cfg: TrainConfig) -> 
 
 
 def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=print, progress=None,
-             workdir: Path | None = None) -> dict:
+             workdir: Path | None = None, pretrained: Path | None = None) -> dict:
     """Train the item's model into `out` and return its summary (also written as summary.json).
 
     Networks checkpoint into `workdir` (default `out`), which outlives a killed run so that training
     resumes from its last epoch; best.pt and last.pt are copied into `out` at the end. With the profile's
-    `refit`, every model (baselines too) ends fitted on the training and validation takes.
+    `refit`, every model (baselines too) ends fitted on the training and validation takes. A network the pretrain
+    stage made a checkpoint for in `pretrained` (same kind and size) starts from it.
     """
     actor, kind, hidden = parse_item(item)
     train_takes, val_takes, info = _splits(shards, actor)
@@ -234,13 +237,18 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
         from .inputs import inputs
 
         inputs(train_takes + val_takes, kind, str(shards))  # MissingInput names the shards before any training
+        from .start import checkpoint_for, provenance
+
         cfg = config(kind, hidden, settings)
+        start = checkpoint_for(pretrained, kind, cfg.hidden)
+        origin = {"pretrained": provenance(start)} if start is not None else {}
         work = workdir or out
-        if workdir is not None:  # a killed run resumes only on the same shards and settings
-            _claim(workdir, hashlib.sha256(f"{info['key']}:{json.dumps(settings_key(asdict(cfg)), sort_keys=True)}".encode()).hexdigest()[:32], log)
-        result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"]},
-                                      log, progress)
-        summary = {"model": kind, "hidden": hidden, **result}
+        if workdir is not None:  # a killed run resumes only on the same shards, settings and start
+            key = f"{info['key']}:{json.dumps({**settings_key(asdict(cfg)), **origin}, sort_keys=True)}"
+            _claim(workdir, hashlib.sha256(key.encode()).hexdigest()[:32], log)
+        result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"],
+                                                                           **origin}, log, progress, start)
+        summary = {"model": kind, "hidden": hidden, **origin, **result}
         if folder != out:
             import shutil
 
@@ -269,6 +277,11 @@ def settings_for(params: dict[str, Any], actor: str, tuned: Path | None, log=pri
 def run(params: dict[str, Any], ctx) -> None:
     """Pipeline stage: train one model for one actor on the shards."""
     settings = settings_for(params, parse_item(ctx.item)[0], ctx.deps[1] if len(ctx.deps) > 1 else None, ctx.log.info)
+    pretrained = ctx.deps[2] if len(ctx.deps) > 2 else None
+    from .start import missing_stage
+
+    if missing_stage(params, pretrained):
+        ctx.log.info(missing_stage(params, pretrained))
 
     from .tensorboard import Board
 
@@ -284,7 +297,7 @@ def run(params: dict[str, Any], ctx) -> None:
     workdir = ctx.root / ".a2f" / "resume" / "train" / ctx.item  # survives a kill; the out folder does not
     try:
         summary = fit_item(ctx.item, ctx.deps[0], ctx.outs[0], settings, log=ctx.log.info, progress=progress,
-                           workdir=workdir)
+                           workdir=workdir, pretrained=pretrained)
     finally:
         board.close()
     shutil.rmtree(workdir, ignore_errors=True)

@@ -21,7 +21,8 @@ from . import tempo
 from .inputs import inputs, reach, source, window
 from .items import DEFAULT_HIDDEN
 from .losses import total_loss
-from .models.nets import build
+from .models.nets import build, start_from
+from .start import start_weights
 
 @dataclass
 class TrainConfig:
@@ -197,9 +198,10 @@ class _Run:
 
 
 def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Callable[[str], None],
-           copies: list[TakeArrays] | None = None) -> _Run:
-    """Seed, build the network and optimiser, and resume them from `last` when it exists. The batches also draw on
-    `copies` (tempo copies) at as many runs per epoch as `train_takes` alone give; statistics are the takes' own."""
+           copies: list[TakeArrays] | None = None, start: Path | None = None) -> _Run:
+    """Seed, build the network and optimiser, and resume them from `last` when it exists, else start from the
+    pretrained checkpoint `start` when given. The batches also draw on `copies` (tempo copies) at as many runs per
+    epoch as `train_takes` alone give; statistics are the takes' own."""
     rank, world = _dist()
     device = device_for(rank)
     torch.manual_seed(cfg.seed)
@@ -209,11 +211,15 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
     dim = train_takes[0].features.shape[1]
     width = train_takes[0].targets.shape[1]
     net = network(cfg, dim, width)
+    saved = ckpt.load(last) if last.is_file() else None
+    if saved is None and start is not None:
+        weights = start_weights(ckpt.load(start), asdict(cfg))
+        left = start_from(net, weights)
+        log(f"started from the pretrained {start.parent.name}: all weights but {', '.join(left) or 'none'}")
     mean, std = feature_stats(train_takes)
     pose, fixed = target_prior(train_takes, cfg.active_std)
     net.set_prior(pose, fixed if cfg.active_std >= 0 else torch.zeros_like(fixed), cfg.output_init == "mean")
     state = {"epoch": 0, "best_val": float("inf"), "best_epoch": -1, "history": {"train": [], "val": []}}
-    saved = ckpt.load(last) if last.is_file() else None
     if saved is not None:
         if settings_key(saved["config"]) != settings_key(asdict(cfg)):
             raise ckpt.CheckpointError(f"{last}: trained with other settings; remove it to start afresh")
@@ -311,7 +317,8 @@ def _save_epoch(run: _Run, epoch: int, losses: list[float], val: float, has_val:
 
 def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeArrays], out: Path,
           progress: Callable[[dict], None] | None = None, log: Callable[[str], None] = print,
-          stop_after_epochs: int | None = None, meta: dict | None = None, keep_last: bool = False) -> dict:
+          stop_after_epochs: int | None = None, meta: dict | None = None, keep_last: bool = False,
+          start: Path | None = None) -> dict:
     """Train (or resume from `out/last.pt`) and keep `best.pt` by validation RMSE; returns the summary.
 
     `last.pt` is written after every epoch with model, optimiser, RNG and epoch, so a killed run
@@ -319,14 +326,15 @@ def train(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: list[TakeA
     the feature params of the shards) is stored in every checkpoint, for inference and export. With
     `keep_last` (a refit: no validation takes), best.pt is the last epoch's model. The network reads what its kind
     reads (training/inputs.py): the takes' MFCC, or their LPC for `facegood`. With cfg.tempo the batches also draw
-    on tempo copies of the training takes (training/tempo.py), at the same number of steps per epoch.
+    on tempo copies of the training takes (training/tempo.py), at the same number of steps per epoch. A fresh run
+    starts from the pretrained checkpoint `start` when given (training/pretrain.py: all but the output layer).
     """
     train_takes, val_takes = inputs(train_takes, cfg.model), inputs(val_takes, cfg.model)
     cfg = kind_window(cfg)
     copies = tempo_copies(cfg, train_takes, meta)
     if copies:
         log(f"tempo copies at {', '.join(f'{f:g}x' for f in cfg.tempo)}: {len(copies)} more takes, as many steps per epoch")
-    run = _setup(cfg, train_takes, out / "last.pt", log, copies)
+    run = _setup(cfg, train_takes, out / "last.pt", log, copies, start)
     state = run.state
     t_start = time.monotonic()
     epochs_run = 0

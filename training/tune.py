@@ -14,6 +14,7 @@ from typing import Any
 from .folds import take_folds
 from .items import DEFAULT_HIDDEN, actors, parse_item, profile
 from .space import Dimension, parse_space, profile_point
+from .start import checkpoint_for, missing_stage, provenance
 from .tune_table import trials_csv
 
 BEST = "best.json"
@@ -66,8 +67,9 @@ def _sample(trial, dims: list[Dimension], fixed: dict[str, Any]) -> dict[str, An
 
 
 def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log,
-           lower=None, features: dict | None = None) -> tuple[dict, list]:
-    """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE."""
+           lower=None, features: dict | None = None, start: Path | None = None) -> tuple[dict, list]:
+    """Run the study: the profile's own settings first (the baseline every trial is compared with), then TPE; every
+    fold's network starts from the pretrained checkpoint `start` when given."""
     import optuna
 
     from .crossval import cross_validate
@@ -107,7 +109,8 @@ def search(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dic
         record = {"number": trial.number, "params": chosen, "state": "pruned", "cv": None}
         results.append(record)
         try:
-            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold, lower=lower, features=features)
+            cv = cross_validate(cfg, takes, folds, on_epoch=on_epoch, on_fold=on_fold, lower=lower, features=features,
+                                start=start)
         except optuna.TrialPruned:
             log(f"trial {trial.number}: pruned after epoch {last['step']} of the first fold")
             raise
@@ -195,7 +198,10 @@ def run(params: dict[str, Any], ctx) -> None:
     fixed = {k: v for k, v in explicit(params, actor).items() if any(d.name == k for d in opts["dimensions"])}
     if fixed:
         ctx.log.info("%s: train.actors.%s sets %s: not searched", actor, actor, ", ".join(sorted(fixed)))
-    best, results, folds = {}, [], []
+    best, results, folds, start = {}, [], [], None
+    pretrained = ctx.deps[1] if len(ctx.deps) > 1 else None
+    if missing_stage(params, pretrained):
+        ctx.log.info(missing_stage(params, pretrained))
     if opts["trials"] and len(takes) >= 2 and [d for d in opts["dimensions"] if d.name not in fixed]:
         folds = take_folds([t.take for t in takes], opts["folds"], opts["seed"])
         ctx.log.info("%s: %d trial(s) of %s_%d over %d folds of %d non-test takes", actor, opts["trials"], kind, hidden,
@@ -206,12 +212,17 @@ def run(params: dict[str, Any], ctx) -> None:
         from dataset.shards.loader import read_manifest
 
         manifest = read_manifest(ctx.deps[0].parent.parent)  # the shards the actor's view file sits in
+        start = checkpoint_for(pretrained, kind, hidden)
+        if start is not None:
+            ctx.log.info("%s: every fold starts from the pretrained %s_%d", actor, kind, hidden)
         best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(manifest, view),
-                            dict(manifest["features"]))  # the features' layout: tempo copies scale its deltas
+                            dict(manifest["features"]), start)  # the features' layout: tempo copies scale its deltas
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),
                      "all set by the actor" if fixed else "empty")
     doc = outcome(actor, kind, hidden, opts, best, results, folds, takes, fixed)
+    if start is not None:
+        doc["pretrained"] = provenance(start)  # the start every fold's network came from
     out = ctx.outs[0]
     (out / BEST).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     (out / "trials.csv").write_text(trials_csv(results, [d.name for d in opts["dimensions"]]), encoding="utf-8")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from pathlib import Path
 from typing import Any
 
 from .crossval import cross_validate
@@ -34,17 +35,18 @@ def _ray_space(dims: list[Dimension]) -> dict[str, Any]:
 
 
 def _trial(chosen: dict[str, Any], takes=None, folds=None, base=None, kind=None, hidden=None, fixed=None, lower=None,
-           features=None) -> None:
-    """One trial, on whichever node Ray placed it: the folds' scores as the trial's result."""
+           features=None, start=None) -> None:
+    """One trial, on whichever node Ray placed it (the workspace's filesystem shared): the folds' scores as the
+    trial's result."""
     from ray import tune
 
     cfg = config(kind, hidden, {**base, **chosen, **fixed})
-    cv = cross_validate(cfg, takes, folds, lower=lower, features=features)
+    cv = cross_validate(cfg, takes, folds, lower=lower, features=features, start=start)
     tune.report({"ratio": cv["ratio_mean"], "cv": json.dumps(cv), "pid": os.getpid()})
 
 
 def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, opts: dict, fixed: dict, log,
-                  lower=None, features: dict | None = None) -> tuple[dict, list]:
+                  lower=None, features: dict | None = None, start: Path | None = None) -> tuple[dict, list]:
     """Run the study through Ray Tune; returns (best record, records in trial order) like the local search."""
     from ray import tune
     from ray.tune.search import ConcurrencyLimiter
@@ -58,7 +60,8 @@ def search_on_ray(takes, folds, base: dict[str, Any], kind: str, hidden: int, op
                             points_to_evaluate=[default] if default is not None else None)
     searcher = ConcurrencyLimiter(searcher, max_concurrent=width, batch=True)
     trainable = tune.with_resources(tune.with_parameters(_trial, takes=takes, folds=folds, base=base, kind=kind,
-                                                         hidden=hidden, fixed=fixed, lower=lower, features=features),
+                                                         hidden=hidden, fixed=fixed, lower=lower, features=features,
+                                                         start=start),
                                  {"cpu": threads})
     log(f"Ray Tune: {opts['trials']} trial(s) in batches of {width} on the cluster")
     with tempfile.TemporaryDirectory(prefix="a2f-raytune-") as tmp:

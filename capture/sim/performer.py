@@ -57,7 +57,7 @@ def _seed(*parts: object) -> int:
     return int.from_bytes(hashlib.sha256(":".join(map(str, parts)).encode()).digest()[:8], "little")
 
 
-def speak(subset: str, seconds: float, seed: int, take_index: int):
+def speak(subset: str, seconds: float, seed: int | str, take_index: int):
     """Sentences of the subset's script spoken with pauses until `seconds` of speech: audio, rate, segments, text."""
     voice = ACTORS[subset][1]
     engine = Espeak()

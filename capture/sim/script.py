@@ -46,7 +46,7 @@ def sentence(rng: random.Random) -> str:
     return text[0].upper() + text[1:]
 
 
-def script(subset: str, take_index: int, seed: int, n_sentences: int) -> list[str]:
+def script(subset: str, take_index: int, seed: int | str, n_sentences: int) -> list[str]:
     """The sentences of one take; each subset reads a different script."""
     rng = random.Random(f"{seed}:{subset}:{take_index}")
     return [sentence(rng) for _ in range(n_sentences)]

@@ -74,9 +74,13 @@ train:
   profiles:                 # demo's ensemble: 2 (each network the mean of 2 seeds): on FG's folds +1.5 points, r +0.02 (bench/motion.py)
     # tempo (off): e.g. tempo: [0.8, 0.9, 1.1, 1.2] also trains on slower/faster copies of the training takes at as
     # many steps; on FG's folds +0.5 to +1.0 point over two seeds, r within 0.02: within seed noise (bench/motion.py);
+    # pretrain: the pretrain stage trains these networks on `minutes` of synthetic speech (language: en, cmn or mix,
+    # capture/data/corpus.yaml; its audio through band_hz, null: the voices' full band) for `epochs`, and every
+    # actor's network of that kind and size starts from it (bench/pretrain.py); none without `models`;
     demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, w_vel: 1.0, patience: 4, seed: 0, threads: 1,
            window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
            tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},
+           pretrain: {models: [bilstm_attn_32], minutes: 15, epochs: 10, language: mix, band_hz: 8000, seed: 0},
            models: [bilstm_attn_32, lstm_32, hmm, ridge, mean_pose]}  # longest first: items start in this order
     paper: {epochs: 500, lr: 0.00001, batch_runs: 4, run_length: 25, w2: 0.1, patience: 50, seed: 0, threads: 8,
             tune: {trials: 30, folds: 5}, hmm: {states: 24, components: 12, audio_features: 13},

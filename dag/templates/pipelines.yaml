@@ -46,18 +46,23 @@ stages:
     deps: [features/, qa/]
     params: [features, split]
     outs: [shards/]
+  pretrain:
+    desc: the profile's pretrain.models trained on synthetic speech (eSpeak NG voices, the simulator's visemes); every actor's network of that kind and size starts from it
+    call: training.pretrain:run
+    params: [features, train.profile, train.profiles]
+    outs: [pretrained/]
   tune:
     desc: per actor, an Optuna search over tune.space scored by cross-validation by take (non-test takes only)
     call: training.tune:run
     foreach: {call: "training.tune:tune_items"}
-    deps: ["shards/_actors/${item}.json"]
+    deps: ["shards/_actors/${item}.json", pretrained/]
     params: [tune, train.profile, train.profiles, train.actors]
     outs: ["tuned/${item}/"]
   train:
     desc: one model per actor and kind (each actor's subsets, as the catalog declares them), early-stopped on validation takes
     call: training.stage:run
     foreach: {call: "training.items:train_items"}
-    deps: [shards/, tuned/]
+    deps: [shards/, tuned/, pretrained/]
     params: [train.profile, train.profiles, train.actors]
     resources: {cpus: 1, gpus: 0}   # gpus: 1 to place each model on a GPU node (Ray), never changes results
     outs: ["models/${item}/"]

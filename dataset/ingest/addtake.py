@@ -111,6 +111,22 @@ class _Checked:
     table: object
     report: ImportReport
     info: wav.Header
+    fps: float
+
+
+FPS_TOLERANCE = 0.02  # --fps may differ this much (a fraction) from a timestamped export's own rate
+
+
+def take_fps(given: float | None, report: ImportReport, export: Path) -> float:
+    """The take's frame rate: a matrix export's --fps, a timestamped export's estimate from its times (ImportError_
+    naming both when --fps disagrees with it by more than FPS_TOLERANCE)."""
+    estimate = report.fps_estimate
+    if report.format == "matrix" or not estimate:
+        return float(given or estimate or 30.0)
+    if given and abs(given - estimate) > FPS_TOLERANCE * estimate:
+        raise ImportError_(f"{export}: --fps {given:g}, but its timestamps give {estimate:g} fps (more than "
+                           f"{FPS_TOLERANCE:.0%} apart): leave --fps out for a timestamped export")
+    return float(estimate)
 
 
 def _check(spec: TakeSpec, cat: K.Catalog, opts: ImportOptions) -> _Checked:
@@ -123,7 +139,8 @@ def _check(spec: TakeSpec, cat: K.Catalog, opts: ImportOptions) -> _Checked:
     region = _region(spec, rig, report, declared)
     R.check_channels(spec.solver, spec.subset, rig, region, report.channels_present)
     decl = K.SubsetDecl(declared.actor if declared else (spec.actor or spec.subset), rig.name, region)
-    return _Checked(rig, decl, R.needs_register(cat, spec.subset, rig), table, report, info)
+    fps = take_fps(spec.fps, report, spec.solver)
+    return _Checked(rig, decl, R.needs_register(cat, spec.subset, rig), table, report, info, fps)
 
 
 def add_take(workspace: Path, spec: TakeSpec) -> Path:
@@ -205,10 +222,9 @@ def _write_take(tmp: Path, take_id: str, spec: TakeSpec, kept: TakeSpec, checked
         write_rig(tmp, rig)
     for name, text in spec.records.items():
         durable.write_text(tmp / name, text)
-    fps = float(spec.fps or report.fps_estimate or 30.0)
     session = Session(
         take_id=take_id, subset=spec.subset, actor_id=decl.actor, script="", face_region=decl.face_region,
-        rig=rig.name, split=spec.split, fps=fps, solver=kept.solver.name,
+        rig=rig.name, split=spec.split, fps=checked.fps, solver=kept.solver.name,
         camera={"model": f"external:{report.format}", "serial": "", "source_file": spec.solver.name, **spec.camera},
         audio=AudioInfo(kept.audio.name, int(info.rate), int(info.channels), float(times[0]) + spec.audio_offset_s, 0,
                         locked=report.format == "matrix", placement=spec.placement),

@@ -34,7 +34,7 @@ class ImportOptions:
     clip_tolerance: float = 5.0  # values this far outside 0-100 are clipped and counted; further is an error
     max_nan_fraction: float = 0.05  # rows with missing values are dropped up to this fraction
     max_bytes: int = 1 << 30
-    livelink_timecode_fps: float = 0.0  # 0: from the timecodes (60 when frame numbers reach 30)
+    livelink_timecode_fps: float = 0.0  # 0: told from the timecodes' frame numbers (timecode_rate)
     max_duration_gap_s: float = 5.0  # an export's length and its audio's may differ by this much, or by
     max_duration_gap: float = 0.1  # this fraction of the shorter of the two, whichever is larger
 
@@ -123,8 +123,11 @@ def sniff(path: Path, opts: ImportOptions, matrix_ok: bool = False) -> tuple[str
     raise ImportError_(f"{path}: line 1: no time column (expected 'timestamp' for Faceshift-style or 'Timecode' for Live Link Face)")
 
 
-def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
-    """Seconds from `HH:MM:SS:FF.fff` timecodes (FF.fff frames at `fps`; 0 infers 30 or 60), across midnight."""
+TIMECODE_RATES = (24, 25, 30, 48, 50, 60)  # frames a second of the standard timecodes (29.97/59.94 count as 30/60)
+
+
+def timecode_fields(codes: np.ndarray, path: Path) -> np.ndarray:
+    """Hours, minutes, seconds and FF.fff of `HH:MM:SS:FF.fff` timecodes, one row each; ImportError_ naming the line."""
     pattern = re.compile(r"^(\d{1,2}):(\d{2}):(\d{2})[:;](\d{1,3}(?:\.\d+)?)$")
     parts = np.zeros((len(codes), 4))
     for i, code in enumerate(codes):
@@ -132,8 +135,40 @@ def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
         if not m:
             raise ImportError_(f"{path}: line {i + 2}, column Timecode: '{code}' is not HH:MM:SS:FF.fff")
         parts[i] = [float(g) for g in m.groups()]
+    return parts
+
+
+def timecode_rate(parts: np.ndarray, fps: float, path: Path) -> float:
+    """The frame rate of the timecodes' FF field: `fps` when set, else the smallest standard rate above the largest
+    FF, trusted only once FF wraps into a next second; ImportError_ naming `path` when it cannot be told."""
+    if fps > 0:
+        return float(fps)
+    fix = "set import.livelink_timecode_fps to the take's timecode rate"
+    ff, sec = parts[:, 3], parts[:, 0] * 3600 + parts[:, 1] * 60 + parts[:, 2]
+    if not ((np.diff(sec) != 0) & (np.diff(ff) < 0)).any():
+        raise ImportError_(f"{path}: column Timecode: cannot tell the timecodes' frame rate: their frame "
+                           f"numbers never wrap into a next second (a take under a second); {fix}")
+    top = float(ff.max())
+    rate = next((r for r in TIMECODE_RATES if r > top), None)
+    same = (np.diff(sec) == 0) & (np.diff(ff) > 0)
+    step = float(np.median(np.diff(ff)[same])) if same.any() else 1.0
+    if rate is None or top + 1.5 * step < rate:  # a second's last frame sits within a step of the rate
+        raise ImportError_(f"{path}: column Timecode: cannot tell the timecodes' frame rate: their frame "
+                           f"numbers reach {top:g}, unlike any of {', '.join(map(str, TIMECODE_RATES))} fps; {fix}")
+    return float(rate)
+
+
+def parse_timecode(codes: np.ndarray, fps: float, path: Path) -> np.ndarray:
+    """Seconds from `HH:MM:SS:FF.fff` timecodes (FF.fff frames at `fps`), across midnight; `fps` 0 reads them at 30 or
+    60, the live capture's rates, from the frame numbers (import tells the rate with timecode_rate)."""
+    parts = timecode_fields(codes, path)
     if fps <= 0:
         fps = 60.0 if parts[:, 3].max() >= 30 else 30.0
+    return timecode_seconds(parts, fps)
+
+
+def timecode_seconds(parts: np.ndarray, fps: float) -> np.ndarray:
+    """Seconds of timecode fields (timecode_fields) at `fps` frames a second, run on across midnight."""
     return unwrap_days(parts[:, 0] * 3600 + parts[:, 1] * 60 + parts[:, 2] + parts[:, 3] / fps)
 
 
@@ -250,7 +285,8 @@ def _times(path: Path, table: pa.Table, fmt: str, lower: dict[str, str], opts: I
         if bad.any():
             raise ImportError_(f"{path}: line {int(np.argmax(bad)) + 2}, column {lower['timestamp']}: missing or non-finite time")
     else:
-        t = parse_timecode(table.column(lower["timecode"]).to_numpy(zero_copy_only=False), opts.livelink_timecode_fps, path)
+        parts = timecode_fields(table.column(lower["timecode"]).to_numpy(zero_copy_only=False), path)
+        t = timecode_seconds(parts, timecode_rate(parts, opts.livelink_timecode_fps, path))
     step = np.diff(t)
     if (step <= 0).any():
         i = int(np.argmax(step <= 0))

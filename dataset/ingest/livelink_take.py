@@ -19,7 +19,7 @@ from capture.records import read_json
 from dag.escape import visible
 
 from dataset.audio import AudioError
-from dataset.ingest.importer import ImportOptions, read_export, workspace_options
+from dataset.ingest.importer import ImportOptions, read_export, timecode_fields, timecode_rate, workspace_options
 from dataset.ingest.names import ImportError_
 
 TAKE_JSON, FRAME_LOG, AUDIO_META = "take.json", "frame_log.csv", "audio_metadata.json"
@@ -407,8 +407,7 @@ def prepare(src: Source, opts: ImportOptions) -> Prepared:
     decode_audio(mov, wav, mov_where, opts.max_bytes)
     audio_tc = _audio_timecode(src, files.audio_meta)
     log_tc = _first_timecode(src, files.frame_log, opts.max_bytes)
-    first, max_ff = _csv_timecodes(csv)
-    csv_rate = opts.livelink_timecode_fps or (60.0 if max_ff >= 30 else 30.0)  # dataset.ingest.importer.parse_timecode's rule
+    first, csv_rate = _csv_timecodes(csv, opts.livelink_timecode_fps)
     t0 = float(table.column("time")[0].as_py())
     placed = place(info, first, t0, csv_rate, movinfo, audio_tc, log_tc, opts.max_duration_gap_s)
     record = {"source": src.origin or src.folder_name, "slate": info.slate, "take": info.take, "subject": info.subject,
@@ -444,16 +443,19 @@ def _first_timecode(src: Source, name: str | None, limit: int) -> str | None:
     return None
 
 
-def _csv_timecodes(csv: Path) -> tuple[str, float]:
-    """The CSV's first Timecode as written, and the largest FF field of its Timecodes (read_export has checked them)."""
+def _csv_timecodes(csv: Path, fps: float) -> tuple[str, float]:
+    """The CSV's first Timecode as written, and the rate import reads its Timecodes at (`fps`, or told from them:
+    dataset.ingest.importer.timecode_rate; read_export has checked them)."""
     import csv as csvmod
+
+    import numpy as np
 
     with open(csv, encoding="utf-8-sig", newline="") as fh:
         rows = csvmod.reader(fh)
         header = next(rows)
         col = [h.strip().lower() for h in header].index("timecode")
         codes = [row[col].strip() for row in rows if len(row) > col]
-    return codes[0], max(float(re.split(r"[:;]", c)[-1]) for c in codes)
+    return codes[0], timecode_rate(timecode_fields(np.array(codes, dtype=object), csv), fps, csv)
 
 
 def label(text: str, fallback: str) -> str:
@@ -540,6 +542,14 @@ def find_takes(top: Path) -> list[Path]:
     return sorted(found)
 
 
+def _none_found(top: Path) -> str:
+    """The line saying no take was found under `top` (find_takes found none), with the folders it skipped."""
+    skipped = sum(1 for here, dirnames, _ in os.walk(top, followlinks=False) for d in dirnames
+                  if not os.path.islink(os.path.join(here, d)))
+    why = f"; {skipped} folder{'s' if skipped != 1 else ''} without {TAKE_JSON} skipped" if skipped else ""
+    return visible(f"{top}: no Live Link Face take folders (with {TAKE_JSON}) or LiveLinkFace_*.zip exports under it{why}")
+
+
 def _added_line(root: Path, folder: Path, src: Source, prep: Prepared) -> str:
     """The one line saying a take was added (names and notes shown escaped: a newline in one stays `\\n`)."""
     notes = "; ".join(prep.record["notes"])
@@ -595,6 +605,8 @@ def cmd_add_takes(args: argparse.Namespace) -> int:
         entries = find_takes(top)
     except LiveLinkError as exc:
         raise UserError(str(exc), code=2) from None
+    if not entries:
+        raise UserError(_none_found(top), code=2)
     wanted = Wanted(args.subset, None, args.actor, args.split)
     added = refused = 0
     for entry in entries:

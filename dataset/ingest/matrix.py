@@ -24,6 +24,7 @@ from dataset.ingest.names import ImportError_
 MATRIX_SUFFIXES = (".npy", ".npz")
 MAX_MEMBERS = 16  # arrays in one .npz export (it needs two: names and values)
 FrameCheck = Callable[[int], None]  # raises ImportError_ for a frame count the take's audio cannot match
+ShapeCheck = Callable[[tuple[int, ...], int | None], None]  # a matrix's shape and its .npz's own names count
 
 
 @dataclass(frozen=True)
@@ -86,11 +87,12 @@ def _open(path: Path, max_bytes: int) -> None:
         raise ImportError_(f"{path}: {size / 1e9:.1f} GB is more than import.max_bytes ({max_bytes / 1e9:.1f} GB)")
 
 
-def _npy(path: Path, max_bytes: int, check_frames: FrameCheck | None) -> np.ndarray:
+def _npy(path: Path, max_bytes: int, check_frames: FrameCheck | None, check_shape: ShapeCheck) -> np.ndarray:
     """The array of a `.npy` file, its header checked first."""
     with open(path, "rb") as fh:
         head = _header(fh, str(path))
         _check_values(path, head)
+        check_shape(head.shape, None)
         _check_size(head, str(path), max_bytes, check_frames)
         return _data(fh, head, str(path))
 
@@ -143,7 +145,8 @@ def _member(path: Path, z: zipfile.ZipFile, key: str, info: zipfile.ZipInfo, hea
         raise ImportError_(f"{where} is damaged ({type(exc).__name__}: {str(exc)[:80]})") from None
 
 
-def _npz(path: Path, max_bytes: int, check_frames: FrameCheck | None) -> tuple[list[str] | None, np.ndarray]:
+def _npz(path: Path, max_bytes: int, check_frames: FrameCheck | None,
+         check_shape: ShapeCheck) -> tuple[list[str] | None, np.ndarray]:
     """Names (None when the archive has none) and values of a `.npz` export, every header checked first."""
     try:
         z = zipfile.ZipFile(path)
@@ -162,6 +165,7 @@ def _npz(path: Path, max_bytes: int, check_frames: FrameCheck | None) -> tuple[l
                 raise ImportError_(f"{path}: array 'names' must be a 1-D array of strings, got {head.dtype} {head.shape}")
         head = heads[values_key][1]
         _check_values(path, head)
+        check_shape(head.shape, None if names_key is None else heads[names_key][1].shape[0])
         _check_size(head, f"{path}: array '{values_key}'", max_bytes, check_frames)
         names = None if names_key is None else [str(n) for n in _member(path, z, names_key, *heads[names_key]).tolist()]
         return names, _member(path, z, values_key, *heads[values_key])
@@ -176,22 +180,32 @@ def read_matrix(path: Path, names_path: Path | None, rig: Rig, max_bytes: int = 
                 check_frames: FrameCheck | None = None) -> tuple[list[str], np.ndarray]:
     """Channel names and the (frames, channels) float64 matrix; ImportError_ names the file and what is wrong."""
     _open(path, max_bytes)
-    if path.suffix.lower() == ".npz":
-        names, values = _npz(path, max_bytes, check_frames)
-    else:
-        names, values = None, _npy(path, max_bytes, check_frames)
+    given = None
     if names_path is not None:
         try:
-            names = read_names(names_path)
+            given = read_names(names_path)
         except RigError as exc:
             raise ImportError_(str(exc)) from None
+    check = lambda shape, own: _check_columns(path, names_path, rig, shape, own if given is None else len(given))  # noqa: E731
+    if path.suffix.lower() == ".npz":
+        names, values = _npz(path, max_bytes, check_frames, check)
+    else:
+        names, values = None, _npy(path, max_bytes, check_frames, check)
     if values.shape[0] == 0:
         raise ImportError_(f"{path}: no frames")
-    if names is None:
-        names = list(rig.channels)
-        if values.shape[1] != rig.width:
-            raise ImportError_(f"{path}: {values.shape[1]} columns, but rig {rig.name} has {rig.width} channels (give the names file)")
-    if len(names) != values.shape[1]:
-        where = names_path or path
-        raise ImportError_(f"{where}: {len(names)} names for the {values.shape[1]} columns of {path.name}")
+    names = given if given is not None else names if names is not None else list(rig.channels)
     return names, values.astype(np.float64)
+
+
+def _check_columns(path: Path, names_path: Path | None, rig: Rig, shape: tuple[int, ...], count: int | None) -> None:
+    """ImportError_ unless the matrix has a column per name (`count` names, None: the rig's channels), saying when
+    it looks transposed (channels x frames), before its frames are checked or its data read."""
+    want = rig.width if count is None else count
+    if shape[1] == want:
+        return
+    if shape[0] == want:
+        raise ImportError_(f"{path}: shape {shape[0]} x {shape[1]} looks transposed (channels x frames): its {shape[0]} "
+                           f"rows match the {want} channels, its {shape[1]} columns do not; save it as frames x channels")
+    if count is None:
+        raise ImportError_(f"{path}: {shape[1]} columns, but rig {rig.name} has {rig.width} channels (give the names file)")
+    raise ImportError_(f"{names_path or path}: {count} names for the {shape[1]} columns of {path.name}")

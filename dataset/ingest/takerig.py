@@ -29,12 +29,14 @@ def resolve(cat: K.Catalog, name: str | None, channel_names: Path | None, mouth:
 
 
 def same_channels(rig: Rig, names: list[str], where: str) -> None:
-    """RigError naming the first channel missing from, or extra to, the rig."""
+    """RigError naming the first channel missing from, or extra to, the rig (names as capture.rigs.make keeps them:
+    stripped, case-insensitive)."""
     table = rig.lookup()
-    extra = next((n for n in names if n.lower() not in table), None)
+    clean = [str(n).strip() for n in names]
+    extra = next((n for n in clean if n.lower() not in table), None)
     if extra is not None:
         raise RigError(f"{where}: extra channel '{extra}': not a channel of rig {rig.name}")
-    mapped = {table[n.lower()] for n in names}
+    mapped = {table[n.lower()] for n in clean}
     missing = next((c for i, c in enumerate(rig.channels) if i not in mapped), None)
     if missing is not None:
         raise RigError(f"{where}: missing channel '{missing}' of rig {rig.name}")

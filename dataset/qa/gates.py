@@ -87,10 +87,11 @@ def failures(m: dict[str, Any], g: Gates) -> list[Failure]:
     """The gates a take's measures fail, in gate order (empty: it passes)."""
     out: list[Failure] = []
     if m["offset_checked"]:
-        if g.min_offset_z is not None and m["offset_z"] < g.min_offset_z:
+        confident = g.min_offset_z is None or m["offset_z"] >= g.min_offset_z  # an unconfident offset is no measure
+        if not confident:
             out.append(Failure("min_offset_z", m["offset_z"], g.min_offset_z,
                                f"audio/mouth offset check not confident (z {m['offset_z']:.2f} < {g.min_offset_z:g}): sync unverified"))
-        if g.max_offset_s is not None and abs(m["offset_s"]) > g.max_offset_s:
+        if confident and g.max_offset_s is not None and abs(m["offset_s"]) > g.max_offset_s:
             out.append(Failure("max_offset_s", m["offset_s"], g.max_offset_s,
                                f"audio {m['offset_s'] * 1000:+.0f} ms off its recorded stamp (limit {g.max_offset_s * 1000:g} ms): "
                                "stamp or clock suspect"))

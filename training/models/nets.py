@@ -119,3 +119,18 @@ def build(kind: str, n_features: int, hidden: int, n_out: int = 51, dropout: flo
 
         return FacegoodNet(n_features, n_out=n_out, dense=hidden, dropout=dropout)
     raise ValueError(f"unknown network kind {kind!r}")
+
+
+def start_from(net: nn.Module, weights: dict[str, torch.Tensor]) -> list[str]:
+    """Copy `weights` into the network's parameters (not buffers) of the same name and shape, all but its output
+    layer's (a start from a network pretrained on another rig); the names of those left as they were."""
+    skip = {id(p) for p in net.output_layer().parameters()}
+    left = []
+    with torch.no_grad():
+        for name, param in net.named_parameters():
+            given = weights.get(name)
+            if id(param) in skip or given is None or tuple(given.shape) != tuple(param.shape):
+                left.append(name)
+                continue
+            param.copy_(given)
+    return left

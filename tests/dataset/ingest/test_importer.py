@@ -141,3 +141,46 @@ def test_recoverable_problems_are_counted(solver_csv, tmp_path):
     assert table.num_rows == len(rows) - 3
     values = np.asarray(table.column("values").combine_chunks().flatten())
     assert values.min() >= 0 and values.max() <= 100
+
+
+def _relabel(shared, tmp_path, fps, rows=None):
+    """The real 60-fps-timecode capture with its Timecodes rewritten at `fps` (the same instants), first `rows` rows."""
+    lines = (shared / LIVELINK).read_text().splitlines()[: None if rows is None else rows + 1]
+    out = [lines[0]]
+    for line in lines[1:]:
+        code, rest = line.split(",", 1)
+        h, m, s, ff = code.split(":")
+        t = int(h) * 3600 + int(m) * 60 + int(s) + float(ff) / 60
+        whole = int(t)
+        out.append(f"{whole // 3600:02d}:{whole // 60 % 60:02d}:{whole % 60:02d}:{(t - whole) * fps:06.3f},{rest}")
+    path = tmp_path / f"tc{fps}.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("fps", [24, 25, 30, 50, 60])
+def test_livelink_timecodes_at_any_standard_rate_read_as_the_same_instants(shared, tmp_path, fps):
+    original, _ = read_export(shared / LIVELINK)
+    table, report = read_export(_relabel(shared, tmp_path, fps))
+    assert np.allclose(table.column("time").to_numpy(), original.column("time").to_numpy(), atol=1e-4)
+    assert 59 < report.fps_estimate < 61
+
+
+def test_livelink_take_under_a_second_is_refused_naming_the_setting(shared, tmp_path):
+    short = _relabel(shared, tmp_path, 60, rows=30)  # 10:13:39:01.936 to :30.9: FF never wraps
+    with pytest.raises(ImportError_) as err:
+        read_export(short)
+    assert str(err.value) == (f"{short}: column Timecode: cannot tell the timecodes' frame rate: their frame numbers "
+                              "never wrap into a next second (a take under a second); set "
+                              "import.livelink_timecode_fps to the take's timecode rate")
+    table, _ = read_export(short, ImportOptions(livelink_timecode_fps=60))
+    assert table.num_rows == 30
+
+
+def test_livelink_frame_numbers_beyond_every_standard_rate_are_refused(shared, tmp_path):
+    path = _relabel(shared, tmp_path, 100)
+    with pytest.raises(ImportError_, match=r"tc100\.csv: column Timecode: cannot tell the timecodes' frame rate: "
+                                           r"their frame numbers reach 99\.\d+, unlike any of 24, 25, 30, 48, 50, "
+                                           r"60 fps; set import\.livelink_timecode_fps") as err:
+        read_export(path)
+    assert "\n" not in str(err.value)

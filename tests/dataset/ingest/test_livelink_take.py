@@ -321,6 +321,19 @@ def test_add_takes_refuses_a_linked_export_zip_naming_it(tmp_path):
                               f"name its target)")
 
 
+def test_add_takes_finding_no_take_fails_saying_how_many_folders_it_skipped(ws, tmp_path, shared):
+    day = tmp_path / "day"
+    for name in ("20261219_A_1", "20261219_A_2"):  # a CSV and a wav each, no take.json
+        (day / name).mkdir(parents=True)
+        (day / name / "A_1_iPhone.csv").write_text((shared / LL / "testset.csv").read_text())
+        (day / name / "audio.wav").write_bytes((shared / LL / "audio.wav").read_bytes())
+    proc = a2f(ws, "add-takes", str(day))
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.splitlines() == [f"a2f: error: {day}: no Live Link Face take folders (with take.json) or "
+                                        "LiveLinkFace_*.zip exports under it; 2 folders without take.json skipped"]
+    assert not (ws / "raw").exists() or not any((ws / "raw").iterdir())
+
+
 def test_names_with_a_newline_stay_on_their_line(ws, tmp_path):
     day = tmp_path / "day"
     folder = day / "20261219_A\n_1"
@@ -370,10 +383,26 @@ def test_zip_takes_are_found_by_their_take_json_with_dot_parts_dropped(tmp_path)
 
 
 def test_the_csvs_first_timecode_and_frame_field_give_imports_rate(tmp_path):
-    from dataset.ingest.importer import parse_timecode
+    from dataset.ingest.importer import read_export
 
     csv = tmp_path / "S_1_iPhone.csv"
-    csv.write_text("Timecode,BlendshapeCount\n10:00:00:28.500,61\n10:00:00:29.500,61\n10:00:01:00.500,61\n")
-    first, max_ff = L._csv_timecodes(csv)
-    assert (first, max_ff) == ("10:00:00:28.500", 29.5)  # under 30: import reads these at 30 fps
-    assert parse_timecode(np.array([first]), 0.0, csv)[0] == pytest.approx(L.seconds(first, 30.0, "csv"))
+    csv.write_text("Timecode,JawOpen\n10:00:00:28.500,0.1\n10:00:00:29.500,0.1\n10:00:01:00.500,0.1\n")
+    first, rate = L._csv_timecodes(csv, 0.0)
+    assert (first, rate) == ("10:00:00:28.500", 30.0)  # FF wraps after 29.5: import reads these at 30 fps
+    table, _ = read_export(csv)
+    assert table.column("time")[0].as_py() == pytest.approx(L.seconds(first, rate, "csv"))
+
+
+def test_a_25_fps_timecode_csv_is_placed_at_the_rate_import_reads_it_at(shared, tmp_path):
+    from dataset.ingest.importer import read_export
+
+    lines = (shared / LL / "testset.csv").read_text().splitlines()
+    out = [lines[0]]
+    for line in lines[1:]:
+        code, rest = line.split(",", 1)
+        out.append(f"{_tc(L.seconds(code, 60.0, 'csv'), 25.0)},{rest}")
+    csv = tmp_path / "S_1_iPhone.csv"
+    csv.write_text("\n".join(out) + "\n")
+    first, rate = L._csv_timecodes(csv, 0.0)
+    table, _ = read_export(csv)
+    assert rate == 25.0 and table.column("time")[0].as_py() == pytest.approx(L.seconds(first, rate, "csv"))

@@ -102,3 +102,17 @@ def test_export_and_audio_of_different_lengths_are_refused_naming_both(tmp_path)
         read_export(long, rig=RIG, fps=30, names_path=names, audio=audio)
     table, report = read_export(values, rig=RIG, fps=30, names_path=names, audio=audio)
     assert table.num_rows == 360 and report.audio_seconds == 12.0
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".npz"])
+def test_a_transposed_matrix_is_named_so_before_its_length_is_checked(tmp_path, suffix):
+    values, names, audio = write_take(tmp_path, 0, seconds=12)
+    flipped = tmp_path / f"flipped{suffix}"
+    if suffix == ".npy":
+        np.save(flipped, np.load(values).T)  # channels x frames: 6 x 360
+    else:
+        np.savez(flipped, names=np.load(names), values=np.load(values).T)
+    with pytest.raises(ImportError_) as err:
+        read_export(flipped, rig=RIG, fps=30, names_path=names if suffix == ".npy" else None, audio=audio)
+    assert str(err.value) == (f"{flipped}: shape 6 x 360 looks transposed (channels x frames): its 6 rows match the "
+                              "6 channels, its 360 columns do not; save it as frames x channels")
