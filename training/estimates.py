@@ -41,9 +41,16 @@ def read_estimates(tuned: Path) -> dict[str, dict]:
                                   "pruned": doc["pruned"], "settings": doc["settings"], "cv": _summary(doc.get("cv")),
                                   "default_cv": _summary(doc.get("default_cv")), "takes": doc["takes"],
                                   "minutes": doc["minutes"], "warnings": list(doc.get("warnings") or []),
-                                  "fixed_by_actor": doc.get("fixed_by_actor") or {},
+                                  "fixed_by_actor": doc.get("fixed_by_actor") or {}, "pretrained": _start(doc),
                                   "trial_rows": _trials(path.parent / "trials.csv")}
     return out
+
+
+def _start(doc: dict) -> str | None:
+    """The pretrained network the search's folds started from (best.json's `pretrained`), else None."""
+    start = doc.get("pretrained")
+    name = start.get("model") if isinstance(start, dict) else None
+    return name if isinstance(name, str) else None
 
 
 def _trials(path: Path) -> list[dict[str, str]]:

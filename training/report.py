@@ -136,6 +136,9 @@ def estimate_lines(estimates: dict) -> list[str]:
         lines.append(f"| {md(actor)} | {md(e['model'])} | {_gain(e['cv'])} | {_motion(e['cv'])} | {_gain(e['default_cv'])} | "
                      f"{e['trials']} ({e['pruned']}) | {e['takes']} | {e['minutes']:.1f} |")
         notes += [f"- {md(actor)}: {md(w)}" for w in e["warnings"]]
+        if e.get("pretrained"):
+            notes.append(f"- {md(actor)}: every fold's network started from the pretrained {md(e['pretrained'])} "
+                         "(the pretrain stage), as the actor's trained network of that kind and size did")
         if e["fixed_by_actor"]:
             notes.append(f"- {md(actor)}: set by train.actors.{md(actor)}, not searched: {md(', '.join(sorted(e['fixed_by_actor'])))}")
     return lines + [""] + notes + ["", "The chosen settings' figure is the best of the trials, so it leans optimistic; "

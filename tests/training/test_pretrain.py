@@ -150,3 +150,19 @@ def test_the_corpus_never_speaks_a_simulated_takes_script_nor_in_a_performers_vo
         assert len(take.text) > 3 and not set(take.text) & set(speak("F1", 45.0, seed, 0)[3])
     performers = {a[1].name for a in ACTORS.values()}
     assert not performers & {v[0] for spec in languages().values() for v in spec["voices"]}
+
+
+def test_the_report_says_which_actors_folds_started_from_a_pretrained_network(tmp_path):
+    from training.estimates import read_estimates
+    from training.report import estimate_lines
+
+    doc = {"actor": "A|B", "model": "bilstm_attn_8", "searched": True, "trials": 1, "pruned": 0, "settings": {},
+           "takes": 3, "minutes": 0.4, "warnings": [], "pretrained": {"model": "bilstm_attn_8", "sha256": "0" * 64}}
+    (tmp_path / "A").mkdir()
+    (tmp_path / "A" / "best.json").write_text(json.dumps(doc))
+    (tmp_path / "C").mkdir()
+    (tmp_path / "C" / "best.json").write_text(json.dumps({**doc, "actor": "C", "pretrained": ["not", "a", "record"]}))
+    lines = estimate_lines(read_estimates(tmp_path))
+    assert "- A\\|B: every fold's network started from the pretrained bilstm\\_attn\\_8 (the pretrain stage), as the " \
+           "actor's trained network of that kind and size did" in lines
+    assert not any(line.startswith("- C:") for line in lines)
