@@ -13,7 +13,8 @@ def test_init_writes_a_workspace_usable_from_anywhere(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (target / "pipelines.yaml").is_file() and (target / "params.yaml").is_file()
     dag = a2f(target, "dag", check=True).stdout
-    assert dag.splitlines()[0].startswith("fixtures") and dag.splitlines()[1].startswith("capture")
+    stages = [line.split()[0] for line in dag.splitlines()]
+    assert stages[0] == "fixtures" and stages.index("capture") < stages.index("import") < stages.index("train")
     again = a2f(tmp_path, "init", str(target))
     assert again.returncode == 2 and "already exists" in again.stderr
 
