@@ -95,14 +95,16 @@ def channel_names(shards: Path) -> list[str]:
     return list(manifest["rigs"][manifest["subsets"]["ST1"]["rig"]]["channels"])
 
 
-def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int) -> tuple[dict, dict]:
-    """crossval.cross_validate of one network and loss: the folds' scores and every take's out-of-fold prediction."""
+def out_of_fold(kind: str, weights: dict, takes: list, folds: list[list[str]], epochs: int,
+                start: Path | None = None) -> tuple[dict, dict]:
+    """crossval.cross_validate of one network and loss (every fold's network starting from the pretrained checkpoint
+    `start` when given): the folds' scores and every take's out-of-fold prediction."""
     from training.crossval import cross_validate
     from training.trainer import TrainConfig
 
     cfg = TrainConfig(**{**DEMO, "model": kind, "epochs": epochs, "patience": epochs, **weights})
     preds: dict = {}
-    return cross_validate(cfg, takes, folds, keep=preds), preds
+    return cross_validate(cfg, takes, folds, keep=preds, start=start), preds
 
 
 def mean_of(got: list[dict]) -> dict:

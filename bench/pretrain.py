@@ -49,18 +49,6 @@ def pretrain(minutes: float, epochs: int, out: Path, language: str, seed: int = 
                              "val_rmse": round(float(summary["best_val"]), 4)}
 
 
-def out_of_fold(takes: list, folds: list, epochs: int, start: Path | None, seed: int = 0) -> dict:
-    """bench/motion.py's "ours + velocity 1" on the folds, every fold's network starting from `start` (or fresh)."""
-    from motion import DEMO
-    from training.crossval import cross_validate
-    from training.trainer import TrainConfig
-
-    cfg = TrainConfig(**{**DEMO, "w_vel": 1.0, "epochs": epochs, "patience": epochs, "seed": seed})
-    preds: dict = {}
-    cross_validate(cfg, takes, folds, keep=preds, start=start)
-    return preds
-
-
 def main() -> int:
     import motion as bench_motion
     import tune as bench_tune
@@ -89,7 +77,7 @@ def main() -> int:
     rows = {}
     for name, start in (("ours + velocity 1 (random start)", None), ("ours + velocity 1 (pretrained start)", checkpoint)):
         t0 = time.monotonic()
-        preds = out_of_fold(takes, folds, args.epochs, start, args.seed)
+        preds = bench_motion.out_of_fold("bilstm_attn", {"w_vel": 1.0, "seed": args.seed}, takes, folds, args.epochs, start)[1]
         rows[name] = {**bench_motion.score(preds, takes, folds, lower), "seconds": round(time.monotonic() - t0)}
         r = rows[name]
         print(f"{name}: {100 * r['gain']:.1f} % below the mean pose, std ratio {r['std_ratio']:.2f}, r {r['r']:.2f}",

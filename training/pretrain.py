@@ -3,7 +3,6 @@ the same kind and size starts (all but its output layer, whose channels are the 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from dataclasses import asdict, replace
@@ -116,7 +115,7 @@ def run(params: dict[str, Any], ctx) -> None:
 def _pretrain_one(params: dict[str, Any], s: dict[str, Any], model: str, takes: list[TakeArrays], p: FeatureParams,
                   ctx, index: int) -> dict[str, Any]:
     """Train one network on the corpus into pretrained/<model>/best.pt (resumable in .a2f/resume/pretrain/)."""
-    from .stage import _claim
+    from .stage import claim
     from .trainer import config, settings_key, train
 
     kind, hidden = network(model)
@@ -124,7 +123,7 @@ def _pretrain_one(params: dict[str, Any], s: dict[str, Any], model: str, takes: 
                   refit=False, output_gain="none", tempo=None, seed=s["seed"])
     work = ctx.root / ".a2f" / "resume" / "pretrain" / model  # survives a kill; the out folder does not
     key = json.dumps({"spec": s, "features": asdict(p), "config": settings_key(asdict(cfg))}, sort_keys=True)
-    _claim(work, hashlib.sha256(key.encode()).hexdigest()[:32], ctx.log.info)
+    claim(work, key, ctx.log.info)
 
     def progress(event: dict) -> None:
         ctx.progress(index * s["epochs"] + event["epoch"] - 1 + event["step"] / max(event["steps"], 1),

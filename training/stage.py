@@ -26,8 +26,10 @@ def actor_subsets(manifest: dict, actor: str) -> list[str]:
 RESUME_KEY = "shards.key"
 
 
-def _claim(work: Path, key: str, log) -> None:
-    """Keep a resume folder only if it was filled from the same shards; else start afresh (new takes, other splits)."""
+def claim(work: Path, inputs: str, log) -> None:
+    """Keep a resume folder only if it was filled from the same `inputs` (what the run trains on and with, as text;
+    the folder keeps its hash); else start afresh (new takes, other splits or settings)."""
+    key = hashlib.sha256(inputs.encode()).hexdigest()[:32]
     marker = work / RESUME_KEY
     if work.exists() and (not marker.is_file() or marker.read_text(encoding="utf-8").strip() != key):
         import shutil
@@ -245,7 +247,7 @@ def fit_item(item: str, shards: Path, out: Path, settings: dict[str, Any], log=p
         work = workdir or out
         if workdir is not None:  # a killed run resumes only on the same shards, settings and start
             key = f"{info['key']}:{json.dumps({**settings_key(asdict(cfg)), **origin}, sort_keys=True)}"
-            _claim(workdir, hashlib.sha256(key.encode()).hexdigest()[:32], log)
+            claim(workdir, key, log)
         result, folder = _fit_network(cfg, train_takes, val_takes, work, {"rig": info["rig"], "features": info["features"],
                                                                            **origin}, log, progress, start)
         summary = {"model": kind, "hidden": hidden, **origin, **result}
@@ -280,8 +282,9 @@ def run(params: dict[str, Any], ctx) -> None:
     pretrained = ctx.deps[2] if len(ctx.deps) > 2 else None
     from .start import missing_stage
 
-    if missing_stage(params, pretrained):
-        ctx.log.info(missing_stage(params, pretrained))
+    note = missing_stage(params, pretrained)
+    if note:
+        ctx.log.info(note)
 
     from .tensorboard import Board
 

@@ -200,8 +200,9 @@ def run(params: dict[str, Any], ctx) -> None:
         ctx.log.info("%s: train.actors.%s sets %s: not searched", actor, actor, ", ".join(sorted(fixed)))
     best, results, folds, start = {}, [], [], None
     pretrained = ctx.deps[1] if len(ctx.deps) > 1 else None
-    if missing_stage(params, pretrained):
-        ctx.log.info(missing_stage(params, pretrained))
+    note = missing_stage(params, pretrained)
+    if note:
+        ctx.log.info(note)
     if opts["trials"] and len(takes) >= 2 and [d for d in opts["dimensions"] if d.name not in fixed]:
         folds = take_folds([t.take for t in takes], opts["folds"], opts["seed"])
         ctx.log.info("%s: %d trial(s) of %s_%d over %d folds of %d non-test takes", actor, opts["trials"], kind, hidden,

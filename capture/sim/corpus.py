@@ -12,8 +12,9 @@ import numpy as np
 from dag import yamlio
 
 from .. import channels as C
+from .performer import read_aloud
 from .script import script
-from .speech import Espeak, Voice
+from .speech import Voice
 from .visemes import Segment, coarticulate
 
 CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus.yaml"
@@ -66,30 +67,9 @@ def _sentences(spec: dict, rng: np.random.Generator, index: int, batch: int, see
 def _speech(spec: dict, index: int, turn: int, seed: int) -> tuple[np.ndarray, int, list[Segment], list[str]]:
     """About TAKE_SECONDS of the language's sentences with pauses, in its voice number `turn` (in turn)."""
     rng = np.random.default_rng([seed, index])
-    voices = spec["voices"]
-    voice = Voice(*voices[turn % len(voices)])
-    rename = spec.get("phonemes") or {}
-    engine = Espeak()
-    engine.reset()
-    rate = engine.rate
-    cursor = int(rate * rng.uniform(0.3, 0.6))
-    pieces, segments, text, batch = [np.zeros(cursor, np.int16)], [], [], 0
-    while cursor < (TAKE_SECONDS - 1.0) * rate and len(text) < 1000:
-        for sentence in _sentences(spec, rng, index, batch, f"corpus:{seed}"):
-            if cursor >= (TAKE_SECONDS - 1.0) * rate:
-                break
-            utt = engine.synth(sentence, voice)
-            text.append(sentence)
-            starts = [p.sample for p in utt.phonemes] + [len(utt.audio)]
-            for i, ph in enumerate(utt.phonemes):
-                bare = ph.name.lstrip("'\",%=")
-                name = ph.name[: len(ph.name) - len(bare)] + rename.get(bare, bare)
-                segments.append(Segment(name, (cursor + starts[i]) / rate, (cursor + max(starts[i + 1], starts[i] + 1)) / rate))
-            gap = np.zeros(int(rate * rng.uniform(0.25, 0.9)), np.int16)
-            pieces += [utt.audio, gap]
-            cursor += len(utt.audio) + len(gap)
-        batch += 1
-    return np.concatenate(pieces), rate, segments, text
+    voice = Voice(*spec["voices"][turn % len(spec["voices"])])
+    return read_aloud(lambda batch: _sentences(spec, rng, index, batch, f"corpus:{seed}"), voice, TAKE_SECONDS, rng,
+                      spec.get("phonemes"))
 
 
 def corpus_take(language: str, index: int, seed: int) -> CorpusTake:

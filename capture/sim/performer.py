@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from . import behaviour as B
 from .faults import FaultConfig, FaultPlan, draw, frame_times, solver_noise
 from .script import script
 from .speech import Espeak, Voice
-from .visemes import Segment, coarticulate, is_stressed
+from .visemes import Segment, coarticulate, is_stressed, renamed
 
 # The performers the simulator can play, per data set: voice, speaking style and the face region its
 # solver exports (the paper's female actor reads F1-F4, lower face; the male actor M1-M2, whole face).
@@ -59,31 +60,37 @@ def _seed(*parts: object) -> int:
 
 def speak(subset: str, seconds: float, seed: int | str, take_index: int):
     """Sentences of the subset's script spoken with pauses until `seconds` of speech: audio, rate, segments, text."""
-    voice = ACTORS[subset][1]
+    rng = np.random.default_rng(_seed(seed, subset, take_index, "pauses"))
+    return read_aloud(lambda batch: script(subset, take_index * 1000 + batch, seed, 4), ACTORS[subset][1], seconds, rng)
+
+
+def read_aloud(sentences: Callable[[int], list[str]], voice: Voice, seconds: float, rng: np.random.Generator,
+               rename: dict[str, str] | None = None) -> tuple[np.ndarray, int, list[Segment], list[str]]:
+    """Batches of sentences (`sentences(batch)`) spoken in `voice` with pauses drawn from `rng` until `seconds` of
+    speech: audio, rate, phoneme segments (eSpeak mnemonics `rename`d, stress marks kept) and the sentences read."""
     engine = Espeak()
     engine.reset()  # eSpeak keeps state between utterances: each take starts from a fresh engine
     rate = engine.rate
-    rng = np.random.default_rng(_seed(seed, subset, take_index, "pauses"))
     cursor = int(rate * rng.uniform(0.3, 0.6))
     pieces: list[np.ndarray] = [np.zeros(cursor, np.int16)]
     segments: list[Segment] = []
-    sentences: list[str] = []
+    read: list[str] = []
     batch = 0
-    while cursor < (seconds - 1.0) * rate and len(sentences) < 1000:
-        for text in script(subset, take_index * 1000 + batch, seed, 4):
+    while cursor < (seconds - 1.0) * rate and len(read) < 1000:
+        for text in sentences(batch):
             if cursor >= (seconds - 1.0) * rate:
                 break
             utt = engine.synth(text, voice)
             starts = [p.sample for p in utt.phonemes] + [len(utt.audio)]
             for i, ph in enumerate(utt.phonemes):
                 end = max(starts[i + 1], starts[i] + 1)
-                segments.append(Segment(ph.name, (cursor + starts[i]) / rate, (cursor + end) / rate))
+                segments.append(Segment(renamed(ph.name, rename), (cursor + starts[i]) / rate, (cursor + end) / rate))
             gap = np.zeros(int(rate * rng.uniform(0.25, 0.9)), np.int16)
             pieces += [utt.audio, gap]
             cursor += len(utt.audio) + len(gap)
-            sentences.append(text)
+            read.append(text)
         batch += 1
-    return np.concatenate(pieces), rate, segments, sentences
+    return np.concatenate(pieces), rate, segments, read
 
 
 def _resample(x: np.ndarray, rate_in: float, rate_out: float) -> np.ndarray:

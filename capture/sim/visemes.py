@@ -53,9 +53,18 @@ _VOWELS = [
 ]
 
 
+STRESS_MARKS = "'\",%="  # what eSpeak writes before a mnemonic
+
+
+def renamed(phoneme: str, rename: dict[str, str] | None) -> str:
+    """The eSpeak phoneme with its mnemonic (after its stress marks) renamed by `rename` where listed."""
+    bare = phoneme.lstrip(STRESS_MARKS)
+    return phoneme[: len(phoneme) - len(bare)] + (rename or {}).get(bare, bare)
+
+
 def viseme_of(phoneme: str) -> str:
     """Viseme class of an eSpeak phoneme mnemonic (stress marks ignored)."""
-    p = phoneme.lstrip("'\",%=").rstrip(":;")
+    p = phoneme.lstrip(STRESS_MARKS).rstrip(":;")
     if not p or p.startswith("_"):
         return "sil"
     for prefix, vis in _CONSONANTS + _VOWELS:
