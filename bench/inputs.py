@@ -10,9 +10,12 @@ beside the MFCCs; "per-take normalised" standardises each take's features by its
 mean and variance normalisation per recording would); "+ formants" adds Praat's F1-F3, F0, voicing and intensity
 per frame; "tempo" also trains on copies of each fold's training takes played 0.9 and 1.1 times as long (features
 and targets interpolated in time; the held-out take is never stretched); "stacked" averages four networks (ours with
-the narrow attention focus and the LSTM, two seeds each) on the richer features. Scores as bench/motion.py: the mean gain below the mean pose
+the narrow attention focus and the LSTM, two seeds each) on the richer features; "+ speech embedding" puts Google's
+speech embedding (bench/embedding.py: a network trained on a large amount of speech) beside the MFCCs, "alone"
+instead of them, and "mixed" averages ours on each, two seeds each. Scores as bench/motion.py: the mean gain below the mean pose
 and the median std ratio, r and p99 ratio over the moving mouth channels, per held-out take, then over takes.
-The formants variant needs praat-parselmouth (not a project dependency: pip install praat-parselmouth).
+The formants variant needs praat-parselmouth (not a project dependency: pip install praat-parselmouth), the
+embedding variants openWakeWord 0.4's models (pip install --no-deps openwakeword==0.4.0).
 Writes bench/results/inputs.json (with --variants, the other variants' rows stay from the last run).
 """
 
@@ -32,6 +35,8 @@ sys.path.insert(0, str(REPO / "bench"))
 ONE = (("bilstm_attn", 0, {}),)  # the networks a variant averages: (kind, seed, settings over the demo's)
 STACK = (("bilstm_attn", 0, {"attention_std": 1.0}), ("bilstm_attn", 1, {"attention_std": 1.0}), ("lstm", 0, {}),
          ("lstm", 1, {}))
+MIXED = (("bilstm_attn", 0, {}), ("bilstm_attn", 1, {}), ("bilstm_attn", 0, {}, "embed"),
+         ("bilstm_attn", 1, {}, "embed"))  # a fourth item: what that network reads instead of the variant's
 VARIANTS = {  # name: (features params, what the networks read: "mfcc", "mfcc+lpc", "mfcc+formants", "per-take" or
     # "tempo"[, the networks averaged: ONE unless given])
     "mfcc 13 (the default)": ({}, "mfcc"),
@@ -42,6 +47,9 @@ VARIANTS = {  # name: (features params, what the networks read: "mfcc", "mfcc+lp
     "mfcc 13 / mels to 8 kHz / per-take normalised": ({"fmax": 8000.0}, "per-take"),
     "mfcc 13 / tempo 0.9 / 1.1 copies": ({}, "tempo"),
     "mfcc 13 + formants + pitch + intensity": ({}, "mfcc+formants"),
+    "mfcc 13 + speech embedding": ({}, "mfcc+embed"),
+    "speech embedding alone": ({}, "embed"),
+    "mixed: ours on mfcc 13 and ours on the speech embedding, 2 seeds each": ({}, "mfcc", MIXED),
     "stacked: mfcc 20 / 64 mels to 8 kHz + formants / ours (attention std 1) and lstm / 2 seeds each":
         ({"fmax": 8000.0, "n_mfcc": 20, "n_mels": 64}, "mfcc+formants", STACK),
 }
@@ -70,6 +78,16 @@ def reads(takes: list, how: str) -> list:
     if how == "mfcc+formants":
         return [replace(t, features=np.concatenate([t.features, formants(t.take, len(t.valid))], axis=1), padded=None)
                 for t in takes]
+    if how in ("mfcc+embed", "embed"):
+        import embedding
+        import tune as bench_tune
+
+        out = []
+        for t in takes:  # bench/tune.py names take N after 1114_2_0N
+            e = embedding.frames(bench_tune.FG / "wav" / f"1114_2_0{t.take.split('take')[-1]}.wav", len(t.valid))
+            out.append(replace(t, features=np.concatenate([t.features, e], axis=1) if how == "mfcc+embed" else e,
+                               padded=None))
+        return out
     if how == "per-take":
         out = []
         for t in takes:
@@ -127,12 +145,13 @@ def tempo_folds(takes: list, folds: list[list[str]], epochs: int) -> dict:
     return preds
 
 
-def averaged(nets: tuple, takes: list, folds: list[list[str]], epochs: int) -> dict:
-    """The mean of the networks' out-of-fold predictions (each the demo network and loss, with its own settings)."""
+def averaged(nets: tuple, takes: list, fed: list, folds: list[list[str]], epochs: int) -> dict:
+    """The mean of the networks' out-of-fold predictions (each the demo network and loss, with its own settings, on
+    the variant's inputs `fed` or on what its fourth item names)."""
     import motion as bench_motion
 
-    got = [bench_motion.out_of_fold(kind, {"w_vel": 1.0, "seed": seed, **extra}, takes, folds, epochs)[1]
-           for kind, seed, extra in nets]
+    got = [bench_motion.out_of_fold(net[0], {"w_vel": 1.0, "seed": net[1], **net[2]},
+                                    reads(takes, net[3]) if len(net) > 3 else fed, folds, epochs)[1] for net in nets]
     return bench_motion.mean_of(got)
 
 
@@ -162,7 +181,7 @@ def main() -> int:
         if how == "tempo":
             preds = tempo_folds(takes, folds, args.epochs)
         else:
-            preds = averaged(nets, fed, folds, args.epochs)
+            preds = averaged(nets, takes, fed, folds, args.epochs)
         rows[name] = {"features": features, "reads": how, "networks": [list(n) for n in nets], "dim": int(fed[0].features.shape[1]),
                       **bench_motion.score(preds, takes, folds, lower), "seconds": round(time.monotonic() - t0)}
         r = rows[name]

@@ -7,7 +7,8 @@ velocity w_vel, spread w_spread, or other training settings such as tempo copies
 number of epochs (no early stopping: the held-out fold chooses nothing), by training.crossval.cross_validate.
 The "gain" variants scale each fold's predictions by a post-hoc per-channel output gain fitted on the other
 folds' out-of-fold predictions (fold gain: output_gain's least-squares slope; spread gain: truth std over
-prediction std). Per variant: the mean gain below the training takes' mean pose, and over the moving mouth
+prediction std); the "take spread T" variants put each held-out take's prediction through the training setting
+`motion: T` (its own motion, around its own mean, restored to T times the training takes' spread). Per variant: the mean gain below the training takes' mean pose, and over the moving mouth
 channels (the rig's lower face, truth std > 0.05) of each held-out take's predictions the median std ratio,
 Pearson r and p99 ratio, then their medians over the takes (crossval.take_medians, as the tune stage reports
 them). Writes bench/results/motion.json and motion.png (gain against std ratio); with --variants, the other
@@ -37,6 +38,7 @@ VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on t
     # "lstm": the mean of the network's and an LSTM's (same loss, seed 0) predictions; "seed 1": the network from seed 1;
     # "smooth S": the predictions through a Gaussian of S frames along time ("seeds, smooth S": of the two seeds' mean);
     # "idle[, seed 1]": trained on idle_masked takes (per take, the channels the animator left still carry no loss)
+    # "take spread T" (last step): each held-out take's prediction through the `motion: T` spread restoration
     "ours": ("bilstm_attn", {}, None),
     "ours + velocity 1": ("bilstm_attn", {"w_vel": 1.0}, None),
     "ours + velocity 1 + fold gain": ("bilstm_attn", {"w_vel": 1.0}, "slope"),
@@ -63,6 +65,13 @@ VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on t
     "ours + velocity 1 + smoothed (gaussian 1 frame)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 1"),
     "ours + velocity 1 + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "smooth 2"),
     "ours + velocity 1 + 2 seeds + smoothed (gaussian 2 frames)": ("bilstm_attn", {"w_vel": 1.0}, "seeds, smooth 2"),
+    "ours + velocity 1 + take spread 0.5": ("bilstm_attn", {"w_vel": 1.0}, "take spread 0.5"),
+    "ours + velocity 1 + take spread 0.7": ("bilstm_attn", {"w_vel": 1.0}, "take spread 0.7"),
+    "ours + velocity 1 + take spread 0.85": ("bilstm_attn", {"w_vel": 1.0}, "take spread 0.85"),
+    "ours + velocity 1 + take spread 1.0": ("bilstm_attn", {"w_vel": 1.0}, "take spread 1.0"),
+    "ours + velocity 1 + 2 seeds + take spread 0.7": ("bilstm_attn", {"w_vel": 1.0}, "seeds, take spread 0.7"),
+    "ours + velocity 1 + 2 seeds + take spread 0.85": ("bilstm_attn", {"w_vel": 1.0}, "seeds, take spread 0.85"),
+    "lstm + velocity 1 + take spread 0.7": ("lstm", {"w_vel": 1.0}, "take spread 0.7"),
 }
 
 
@@ -154,6 +163,25 @@ def spread_gains(preds, truths, masks, mean):
     with np.errstate(divide="ignore", invalid="ignore"):
         g = np.where(sd[0] > 1e-6, sd[1] / np.maximum(sd[0], 1e-12), 1.0)
     return np.clip(g, 1.0, MAX_GAIN)
+
+
+def respread(preds: dict, takes: list, folds: list[list[str]], post: str | None) -> dict:
+    """With a post step "take spread T" (last of the variant's steps), each held-out take's prediction through the
+    training setting `motion: T` (training/gain.py: its motion around its own mean restored to T times the spread
+    of its fold's training takes), as the tune stage's folds and the evaluate stage apply it; else the predictions."""
+    import numpy as np
+
+    from training.gain import restore_spread
+    from training.trainer import truth_spread
+
+    last = (post or "").split(",")[-1].strip()
+    if not last.startswith("take spread "):
+        return preds
+    target, by, out = float(last.split()[-1]), {t.take: t for t in takes}, {}
+    for fold in folds:
+        spread = truth_spread([t for t in takes if t.take not in fold]).astype(np.float64)
+        out.update({t: restore_spread(np.clip(preds[t], 0, 1), spread, target, by[t].valid) for t in fold})
+    return out
 
 
 def regained(preds: dict, takes: list, folds: list[list[str]], rule: str) -> dict:
@@ -342,7 +370,7 @@ def main() -> int:
                 trained[key] = out_of_fold(member, {**weights, "seed": seed}, fed, folds, args.epochs)[1]
             got.append(trained[key])
         preds = mean_of(got)
-        preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else smoothed(preds, post)
+        preds = regained(preds, takes, folds, post) if post in ("slope", "spread") else respread(smoothed(preds, post), takes, folds, post)
         rows[name] = {"model": kind, **weights, **({"post": post} if post else {}), **score(preds, takes, folds, lower),
                       "seconds": round(time.monotonic() - t0)}
         if name == CHANNELS_OF:

@@ -39,14 +39,18 @@ def fold_score(cfg: TrainConfig, train_takes: list[TakeArrays], held: list[TakeA
     summary = train(cfg, train_takes, held, work, progress=progress, log=lambda _msg: None, keep_last=True,
                     meta={"features": features} if features is not None else None, start=start)
     final = float(summary["best_val"])
-    if keep is not None:
-        keep.update(zip((t.take for t in held), held_predictions(cfg, held, work / "best.pt")))
+    if keep is not None or cfg.motion > 0:  # the score is of what ships: after the spread restoration when it is on
+        preds = held_predictions(cfg, held, work / "best.pt")
+        final = rmse(preds, held) if cfg.motion > 0 else final
+        if keep is not None:
+            keep.update(zip((t.take for t in held), preds))
     return {"rmse": round(final, 6), "mean_pose_rmse": round(base, 6), "ratio": round(final / base, 6),
             "epochs": int(summary["epochs"]), "frames": int(sum(t.valid.sum() for t in train_takes))}
 
 
 def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path) -> list[np.ndarray]:
-    """(frames, channels) predictions on the 0-1 scale of a fold's network on its held-out takes."""
+    """(frames, channels) predictions on the 0-1 scale of a fold's network on its held-out takes (each take's after
+    the spread restoration when cfg.motion is on)."""
     from . import checkpoint as ckpt
     from .inputs import inputs
     from .trainer import kind_window, network, predict_takes
@@ -56,7 +60,13 @@ def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path)
     saved = ckpt.load(checkpoint)
     net = network(cfg, held[0].features.shape[1], held[0].targets.shape[1])
     net.load_state_dict(saved["model"])
-    return predict_takes(net, held, saved["feat_mean"], saved["feat_std"], window=cfg.window, future=cfg.window_future)
+    preds = predict_takes(net, held, saved["feat_mean"], saved["feat_std"], window=cfg.window, future=cfg.window_future)
+    if cfg.motion <= 0:
+        return preds
+    from .gain import restore_spread
+
+    spread = saved["truth_std"].numpy().astype(np.float64)
+    return [restore_spread(np.clip(p, 0, 1), spread, cfg.motion, t.valid) for p, t in zip(preds, held)]
 
 
 def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[str]],

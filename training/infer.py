@@ -54,6 +54,18 @@ class Animator:
     rig: Rig
     precision: str = "fp32"  # "bf16": the network under bfloat16 autocast (features stay float32/float64)
     future: int | None = None  # frames of its window after the frame (the profile's window_future; None: centred)
+    truth_std: np.ndarray | None = None  # the training truth's spread per channel (0-1), None in older checkpoints
+    motion: float = 0.0  # the `motion` setting: a whole take's prediction is restored to this times truth_std
+
+    def finish(self, values: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
+        """A whole take's (frames, channels) prediction on the 0-1 scale after the spread restoration that the
+        network was trained with (`motion`, training/gain.py); unchanged when it has none. `frames`: the rows its
+        statistics are taken over (default: all)."""
+        if self.motion <= 0 or self.truth_std is None:
+            return values
+        from .gain import restore_spread
+
+        return restore_spread(values, self.truth_std, self.motion, frames)
 
     def run(self, x: torch.Tensor) -> torch.Tensor:
         """The network on normalised windows, in this animator's precision, as float32 on the 0-1 scale."""
@@ -88,7 +100,10 @@ class Animator:
                     params.window_frames, float(cfg.get("attention_std", 4.0)), int(state.get("members", 1)), future=future)
         net.load_state_dict(state["model"])
         net.eval()
-        return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig, future=future)
+        spread = state.get("truth_std")
+        return cls(net, state["feat_mean"], state["feat_std"], params, state["kind"], rig, future=future,
+                   truth_std=None if spread is None else spread.numpy().astype(np.float64),
+                   motion=float(cfg.get("motion", 0.0)))
 
     def frames_from_features(self, feats: np.ndarray, batch: int = 64) -> np.ndarray:
         """(n, channels) values 0-100 for per-frame features (n, dim), windows edge-padded."""
@@ -114,11 +129,13 @@ def load_audio_44k(path: Path) -> np.ndarray:
 
 
 def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
-    """(frames, channels) on 0-100 at 30 FPS for a whole 44.1 kHz recording (MFCC or LPC, as the model's kind reads)."""
+    """(frames, channels) on 0-100 at 30 FPS for a whole 44.1 kHz recording (MFCC or LPC, as the model's kind reads),
+    after the spread restoration the network was trained with (Animator.finish)."""
     from .inputs import from_audio
 
     k = len(audio) // SAMPLES_PER_FRAME
-    return animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
+    values = animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
+    return (animator.finish(values / 100.0) * 100.0).astype(values.dtype)
 
 
 def analysis_reach(p: FeatureParams) -> int:

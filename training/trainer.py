@@ -7,7 +7,7 @@ import os
 import time
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -52,9 +52,10 @@ class TrainConfig:
     attention_std: float = 4.0  # frames: width of the attention's initial focus on the window's centre
     output_gain: str = "none"  # "validation": per-channel gain on the output's motion, fitted on the validation takes
     tempo: tuple[float, ...] | None = None  # training takes also train as copies this many times as long (training/tempo.py)
+    motion: float = 0.0  # > 0: each take's predicted motion restored to this times the training spread (training/gain.py)
 
 
-LATER_FIELDS = ("w_vel", "w_spread", "window_future", "tempo")  # TrainConfig fields added after checkpoints were first written
+LATER_FIELDS = ("w_vel", "w_spread", "window_future", "tempo", "motion")  # TrainConfig fields added after checkpoints were first written
 SET_ONLY = ("window_future", "tempo")  # fields a checkpoint records only when set: a model of their default is written as before
 
 
@@ -79,7 +80,20 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
     chosen = {k: v for k, v in settings.items() if k in known}
     if "tempo" in chosen:
         chosen["tempo"] = tempo.factors(chosen["tempo"])
+    if "motion" in chosen:
+        chosen["motion"] = motion_target(chosen["motion"])
     return kind_window(TrainConfig(model=kind, hidden=size, **chosen))
+
+
+MAX_MOTION = 2.0  # a spread target above twice the actor's own is no restoration
+
+
+def motion_target(value: Any) -> float:
+    """The `motion` setting as a float in [0, MAX_MOTION]; ValueError in one line otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_MOTION:
+        raise ValueError(f"motion: {value!r} is not a number from 0 (off) to {MAX_MOTION:g} (the spread a take's "
+                         "prediction is restored to, as a fraction of the training takes')")
+    return float(value)
 
 
 def kind_window(cfg: TrainConfig) -> TrainConfig:
@@ -139,6 +153,15 @@ def rmse(preds: list[np.ndarray], takes: list[TakeArrays], channels: np.ndarray 
     return math.sqrt(se / n) if n else float("nan")
 
 
+def truth_spread(takes: list[TakeArrays]) -> np.ndarray:
+    """Per-channel std (0-1 scale) of the takes' recorded truth over their valid frames (what `motion` restores to)."""
+    from .gain import spread
+
+    y = np.concatenate([t.targets[t.valid] for t in takes]) / 100.0
+    m = np.concatenate([np.broadcast_to(t.mask, t.targets.shape)[t.valid] for t in takes])
+    return spread(y, m).astype(np.float32)
+
+
 def _with_window(meta: dict | None, window: int, future: int | None = None) -> dict:
     """The checkpoint's metadata, its feature params saying the window the network reads (and its future, when set)."""
     meta = dict(meta or {})
@@ -192,6 +215,7 @@ class _Run:
     std_d: torch.Tensor
     learnt_d: torch.Tensor  # channels that carry a loss
     recorded: np.ndarray
+    truth_std: np.ndarray  # the training truth's spread per channel (stored in checkpoints for `motion`)
     rank: int
     world: int
     state: dict  # epoch, best_val, best_epoch, history: what a checkpoint resumes
@@ -240,7 +264,7 @@ def _setup(cfg: TrainConfig, train_takes: list[TakeArrays], last: Path, log: Cal
     loader = torch.utils.data.DataLoader(runs, batch_size=cfg.batch_runs, num_workers=0)
     recorded = np.logical_or.reduce([t.mask.any(axis=0) for t in train_takes])
     return _Run(cfg, net, model, opt, runs, loader, device, mean, std, mean.to(device), std.to(device),
-                (~net.fixed).to(device), recorded, rank, world, state)  # fixed channels carry no loss
+                (~net.fixed).to(device), recorded, truth_spread(train_takes), rank, world, state)  # fixed channels carry no loss
 
 
 def run_count(takes: list[TakeArrays], run_length: int) -> int:
@@ -306,7 +330,7 @@ def _save_epoch(run: _Run, epoch: int, losses: list[float], val: float, has_val:
     cpu_state = {k: v.detach().cpu() for k, v in run.net.state_dict().items()}
     record = {"config": recorded(run.cfg), "kind": run.cfg.model, "model": cpu_state, "optimizer": run.opt.state_dict(),
               "rng": torch.get_rng_state(), "feat_mean": run.mean, "feat_std": run.std,
-              "recorded": torch.from_numpy(run.recorded), **_with_window(meta, run.cfg.window, run.cfg.window_future),
+              "recorded": torch.from_numpy(run.recorded), "truth_std": torch.from_numpy(run.truth_std), **_with_window(meta, run.cfg.window, run.cfg.window_future),
               **state}
     if run.rank == 0:
         ckpt.save(out / "last.pt", record)
