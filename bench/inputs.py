@@ -50,6 +50,9 @@ VARIANTS = {  # name: (features params, what the networks read: "mfcc", "mfcc+lp
     "mfcc 13 + speech embedding": ({}, "mfcc+embed"),
     "speech embedding alone": ({}, "embed"),
     "mixed: ours on mfcc 13 and ours on the speech embedding, 2 seeds each": ({}, "mfcc", MIXED),
+    "lpc alone": ({}, "lpc"),
+    "mixed: ours on mfcc 13 and ours on lpc": ({}, "mfcc", (("bilstm_attn", 0, {}), ("bilstm_attn", 0, {}, "lpc"))),
+    "mixed: ours on mfcc 13 and ours on the speech embedding": ({}, "mfcc", MIXED[::2]),
     "stacked: mfcc 20 / 64 mels to 8 kHz + formants / ours (attention std 1) and lstm / 2 seeds each":
         ({"fmax": 8000.0, "n_mfcc": 20, "n_mels": 64}, "mfcc+formants", STACK),
 }
@@ -73,6 +76,8 @@ def reads(takes: list, how: str) -> list:
     """The takes with `features` set to what the variant's network reads."""
     import numpy as np
 
+    if how == "lpc":
+        return [replace(t, features=t.lpc, padded=None) for t in takes]
     if how == "mfcc+lpc":
         return [replace(t, features=np.concatenate([t.features, t.lpc], axis=1), padded=None) for t in takes]
     if how == "mfcc+formants":

@@ -72,6 +72,7 @@ VARIANTS = {  # name: (kind, loss weights, then None, an output gain fitted on t
     "ours + velocity 1 + 2 seeds + take spread 0.7": ("bilstm_attn", {"w_vel": 1.0}, "seeds, take spread 0.7"),
     "ours + velocity 1 + 2 seeds + take spread 0.85": ("bilstm_attn", {"w_vel": 1.0}, "seeds, take spread 0.85"),
     "lstm + velocity 1 + take spread 0.7": ("lstm", {"w_vel": 1.0}, "take spread 0.7"),
+    "ours-64 + velocity 1": ("bilstm_attn", {"w_vel": 1.0, "hidden": 64}, None),
 }
 
 

@@ -37,6 +37,7 @@ align:
   max_offset_s: 0.5         # largest residual A/V offset the mouth/energy check searches
   correct: true             # shift the audio by the residual when the check is confident
 qa:                         # gates: a take failing one is held back from the shards (a2f takes says why); null turns one off
+  min_audio_dbfs: -50       # audio level (95th-percentile frame RMS) under which a take is silent; here: real takes -17 to -14 dBFS, simulated -16 to -14, room tone alone -69
   min_offset_z: 4.0         # confidence (z) of the audio/mouth offset check; align corrects only at z >= 4 (45 s takes here: 4.1-7.1)
   max_offset_s: 0.15        # largest offset that check may find beyond the recorded stamp (rig latencies here: under 0.1 s)
   max_masked_fraction: 0.2  # frames the tracker lost for longer than align.max_gap_frames

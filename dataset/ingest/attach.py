@@ -17,7 +17,8 @@ from dag.mutex import RecordsLock
 
 from dataset import catalog as K
 from dataset.ingest import takerig as R
-from dataset.ingest.importer import NAMES_FILE, ImportOptions, copy_bounded, read_take, workspace_options
+from dataset.ingest.addtake import take_fps
+from dataset.ingest.importer import NAMES_FILE, ImportOptions, ImportReport, copy_bounded, read_take, workspace_options
 from dataset.ingest.matrix import MATRIX_SUFFIXES
 from dataset.ingest.names import ImportError_
 
@@ -38,7 +39,7 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
     """Check `export` against the take's subset and rig, then swap in, in one step, the take folder with it (and its
     names file and rig.json, or none) under the workspace's records lock; the export is copied once into the new
     folder (within import.max_bytes) and the copy, as import will read it with the workspace's options, is what is
-    checked and kept."""
+    checked and kept, with its frame rate as add-take takes it (take_fps)."""
     with RecordsLock(root, f"a2f attach-solver {take.parent.name}/{take.name}"):
         session = Session.read(take)
         if session.state == "recording":
@@ -49,7 +50,7 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
         cat = K.load(root)
         rig = _rig(cat, take, session, channel_names, rig_name)
         R.check_subset(cat, session.subset, rig)
-        session.rig, session.fps = rig.name, float(fps or session.fps)
+        session.rig, session.fps = rig.name, float(fps or session.fps)  # what a matrix export is read at
         opts = workspace_options(root)
         time_shift(clock, 0.0, 0.0, 0.0)  # the clock checked before anything is copied
         undo = None
@@ -58,6 +59,7 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
                 session.solver = _copy_export(export, tmp, opts)
                 _fill(take, tmp, old, channel_names, rig)
                 table, report = _as_import_reads(tmp, take, export, session, opts, (clock, offset_s))
+                session.fps = _fps(fps, report, export, session)  # refused here, before the swap
                 R.check_channels(export, session.subset, rig, session.face_region, report.channels_present)
                 times = table.column("time").to_numpy()
                 session.solver_time_shift_s = round(time_shift(clock, float(times[0]), float(session.capture_start), offset_s), 6)
@@ -70,6 +72,14 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
                 undo()
             raise
     return session
+
+
+def _fps(given: float | None, report: ImportReport, export: Path, session: Session) -> float:
+    """The frame rate session.json records: add-take's (take_fps: a timestamped export's estimate, refusing an --fps
+    more than FPS_TOLERANCE from it; a matrix export's --fps), else the session's own."""
+    if given or report.fps_estimate:
+        return take_fps(given, report, export)
+    return float(session.fps)
 
 
 def _rig(cat: K.Catalog, take: Path, session: Session, channel_names: Path | None, rig_name: str | None) -> Rig:

@@ -19,6 +19,7 @@ class QAError(InputError):
 class Gates:
     """params.yaml `qa:` (a limit of null turns its gate off)."""
 
+    min_audio_dbfs: float | None = -50.0
     min_offset_z: float | None = 4.0
     max_offset_s: float | None = 0.15
     max_masked_fraction: float | None = 0.2
@@ -69,8 +70,12 @@ def measures(report: dict) -> dict[str, Any]:
     audio = float(report.get("audio_drift_ppm", 0.0))
     video = float(report.get("video_drift_ppm", 0.0))
     rig_take = report.get("session_source") in RIG_SOURCES
+    level = report.get("audio_level_dbfs")  # absent from reports align wrote before it measured the level
     return {
         "frames": frames,
+        "audio_dbfs": None if level is None else float(level),
+        "audio_peak_dbfs": None if level is None else float(report.get("audio_peak_dbfs", level)),
+        "audio_active_fraction": None if level is None else float(report.get("audio_active_fraction", 0.0)),
         "offset_checked": checked,
         "offset_z": float(report.get("confidence_z", 0.0)) if checked else None,
         "offset_s": float(report.get("residual_s", 0.0)) if checked else None,
@@ -86,6 +91,11 @@ def measures(report: dict) -> dict[str, Any]:
 def failures(m: dict[str, Any], g: Gates) -> list[Failure]:
     """The gates a take's measures fail, in gate order (empty: it passes)."""
     out: list[Failure] = []
+    level = m["audio_dbfs"]  # None: an align report from before align measured it; not held against the take
+    if g.min_audio_dbfs is not None and level is not None and level < g.min_audio_dbfs:
+        out.append(Failure("min_audio_dbfs", level, g.min_audio_dbfs,
+                           f"audio silent (level {level:.1f} dBFS, peak {m['audio_peak_dbfs']:.1f} dBFS; "
+                           f"limit {g.min_audio_dbfs:g} dBFS): check the microphone (dead or muted?)"))
     if m["offset_checked"]:
         confident = g.min_offset_z is None or m["offset_z"] >= g.min_offset_z  # an unconfident offset is no measure
         if not confident:

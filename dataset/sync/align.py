@@ -14,6 +14,7 @@ from capture.session import RIG_SOURCES, Session
 
 from dataset.rates import FPS, SAMPLE_RATE
 from dataset.sync import timing as sync
+from dataset.sync.levels import audio_levels
 from dataset.audio import read_mono, write_pcm16
 from dataset.schema import IMPORTED, aligned_schema, check, fixed_list, matrix, rig_of
 
@@ -44,6 +45,9 @@ class AlignReport:
     video_drift_ppm: float
     clock_source: str
     mouth_channels: list[str]  # the rig's mouth-opening channels the offset check used (none: not checked)
+    audio_level_dbfs: float  # the placed audio's frame RMS at levels.LOUD_PERCENTILE: what the QA gate min_audio_dbfs reads
+    audio_peak_dbfs: float  # its largest sample
+    audio_active_fraction: float  # its frames within levels.ACTIVE_RANGE_DB of the loudest, above levels.ACTIVE_FLOOR_DBFS
     session_source: str = ""  # session.json `source`: capture | replay | simulate | add-take | livelink
     audio_clock: bool = False  # an audio clock (audio_clock.csv) was recorded and fitted: drift measured
     placement: str = ""  # how session.json's first-sample time was found, when it says (Live Link timecodes)
@@ -126,6 +130,7 @@ def align_take(raw: Path, imported: Path, opts: AlignOptions) -> tuple[pa.Table,
         clock_source=source, mouth_channels=[rig.channels[i] for i in mouth_idx],
         session_source=session.source, audio_clock=source == AUDIO_CLOCK,
         placement=session.audio.placement if source != AUDIO_CLOCK else "",
+        **audio_levels(placed),
     )
     return out, placed, report
 

@@ -8,6 +8,8 @@ import numpy as np
 
 from dataset.rates import FPS, SAMPLE_RATE, SAMPLES_PER_FRAME
 
+FLAT = 1e-9  # a rate of change spread less than this is a constant's rounding residue (digital silence, a still mouth)
+
 
 def fit_clock(samples: np.ndarray, times: np.ndarray) -> tuple[float, float]:
     """Capture time of sample 0 and the true sample rate, from (sample index, host time) stamps.
@@ -143,7 +145,7 @@ def estimate_offset(audio: np.ndarray, mouth: np.ndarray, valid: np.ndarray, lea
             continue
         a, b = a[w], b[w]
         sa, sb = a.std(), b.std()
-        if sa > 0 and sb > 0:
+        if sa > FLAT and sb > FLAT:
             r[i] = float(((a - a.mean()) * (b - b.mean())).mean() / (sa * sb))
     if np.all(np.isnan(r)):
         return OffsetEstimate(0.0, 0.0, 0.0, False)

@@ -188,3 +188,54 @@ def test_export_over_the_workspace_max_bytes_is_refused_and_nothing_is_kept(live
     assert len(proc.stderr.strip().splitlines()) == 1
     assert {p.name: p.read_bytes() for p in take.iterdir()} == before
     assert sorted(p.name for p in take.parent.iterdir()) == beside
+
+
+def _half_rate(fixture_take, tmp_path):
+    """The fixture's export at every other frame (its own rate, off the take's 30 fps) and the rate its timestamps give."""
+    import numpy as np
+
+    half = pd.read_csv(fixture_take / "solver.csv").iloc[::2]
+    export = tmp_path / "half_rate.csv"
+    half.to_csv(export, index=False)
+    return export, round(float(1 / np.median(np.diff(half["timestamp"].to_numpy()))), 3)
+
+
+def test_fps_far_from_a_timestamped_exports_rate_is_refused_naming_both(live, fixture_take, tmp_path):
+    ws, take = live
+    export, estimate = _half_rate(fixture_take, tmp_path)
+    before = {p.name: p.read_bytes() for p in take.iterdir()}
+    beside = sorted(p.name for p in take.parent.iterdir())
+    proc = a2f(ws, "attach-solver", str(take), str(export), "--clock", "capture", "--fps", "30")
+    assert proc.returncode == 2 and proc.stderr.splitlines() == [
+        f"a2f: error: {export}: --fps 30, but its timestamps give {estimate:g} fps (more than 2% apart): "
+        "leave --fps out for a timestamped export"], proc.stderr
+    assert {p.name: p.read_bytes() for p in take.iterdir()} == before
+    assert sorted(p.name for p in take.parent.iterdir()) == beside
+
+
+@pytest.mark.parametrize("within", [None, 1.015, 0.985])
+def test_a_timestamped_export_records_its_timestamps_rate(live, fixture_take, tmp_path, within):
+    ws, take = live
+    export, estimate = _half_rate(fixture_take, tmp_path)
+    extra = () if within is None else ("--fps", f"{estimate * within:.3f}")
+    proc = a2f(ws, "attach-solver", str(take), str(export), "--clock", "capture", *extra)
+    assert proc.returncode == 0, proc.stderr
+    assert estimate != 30 and json.loads((take / "session.json").read_text())["fps"] == estimate
+
+
+@pytest.mark.parametrize("fps, stored", [("25", 25.0), (None, 30.0)])  # 30: the take's own
+def test_a_matrix_export_keeps_its_fps(live, tmp_path, fps, stored):
+    import numpy as np
+
+    from capture.rigs import builtin
+
+    ws, take = live
+    rig = builtin("faceshift51")
+    export, names = _matrix(tmp_path, list(rig.channels), np.random.default_rng(1).uniform(0, 100, (180, rig.width)))
+    extra = () if fps is None else ("--fps", fps)
+    proc = a2f(ws, "attach-solver", str(take), str(export), "--channel-names", str(names), *extra)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((take / "session.json").read_text())["fps"] == stored
+    a2f(ws, "run", "import", check=True)
+    times = pq.read_table(ws / "imported" / "M2" / "live1" / "blendshapes.parquet").column("time").to_numpy()
+    assert np.diff(times) == pytest.approx(1 / stored, abs=1e-5)

@@ -153,3 +153,35 @@ def test_accept_record_round_trips_any_text():
     accept = {f"T1/{hostile}": {"gates": ["all"], "reason": hostile, "by": hostile, "on": "2026-01-01"}}
     text = with_accept("qa:\n  accept: {}\n", accept)
     assert yamlio.load(text, "params.yaml")["qa"]["accept"] == accept
+
+
+def test_a_silent_take_is_held_back_with_the_microphone_named_first(tmp_path):
+    import numpy as np
+    import soundfile as sf
+
+    from tests.rig_takes import write_take
+
+    ws = tmp_path / "ws"
+    a2f(tmp_path, "init", str(ws), "--no-simulator", check=True)
+    for take, seed in (("spoken", 0), ("muted", 1), ("dead", 2)):
+        values, names, audio = write_take(tmp_path / take, seed, seconds=8)
+        hiss = np.random.default_rng(seed).normal(0, 12 / 32768, 8 * 16000)  # the simulator's room tone: -68.5 dBFS
+        if take != "spoken":
+            sf.write(audio, (hiss if take == "muted" else 0 * hiss).astype(np.float32), 16000, subtype="PCM_16")
+        a2f(ws, "add-take", "--solver", str(values), "--channel-names", str(names), "--audio", str(audio), "--subset",
+            "T1", "--take", take, "--fps", "30", "--rig", "toy6", "--mouth", "jaw_drop", check=True)
+    others = [f"qa.{g}=null" for g in ("min_offset_z", "max_offset_s", "max_masked_fraction", "max_dropped_fraction",
+                                        "max_drift_ppm")]
+    a2f(ws, "run", "shard", *(a for s in others for a in ("--set", s)), check=True)  # only the silence gate on
+    v = _verdicts(ws)
+    assert v["T1/spoken"]["passed"] and -30 < v["T1/spoken"]["measures"]["audio_dbfs"] < -10
+    assert [f["reason"] for f in v["T1/dead"]["failed"]] == [
+        "audio silent (level -120.0 dBFS, peak -120.0 dBFS; limit -50 dBFS): check the microphone (dead or muted?)"]
+    assert [f["gate"] for f in v["T1/muted"]["failed"]] == ["min_audio_dbfs"]
+    assert -72 < v["T1/muted"]["measures"]["audio_dbfs"] < -65 and v["T1/muted"]["measures"]["audio_active_fraction"] == 0
+    assert _sharded(ws) == {"T1/spoken"}
+    a2f(ws, "run", "qa", check=True)  # the default gates: the silent takes fail the offset check too, after the silence
+    v = _verdicts(ws)
+    assert [f["gate"] for f in v["T1/dead"]["failed"]] == ["min_audio_dbfs", "min_offset_z"]  # z 0: no energy to match
+    out = a2f(ws, "takes", check=True).stdout
+    assert "T1/muted: held back: audio silent (level -6" in out and "T1/spoken: held back: audio" not in out

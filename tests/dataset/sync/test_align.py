@@ -88,3 +88,28 @@ def test_clock_fit_ignores_late_callbacks():
     times = 100.0 + samples / rate + np.abs(rng.normal(0, 0.002, len(samples)))
     a0, fitted = sync.fit_clock(samples, times)
     assert abs(fitted / rate - 1) < 2e-6 and abs(a0 - 100.0) < 0.001
+
+
+def test_audio_level_tells_speech_from_a_dead_or_muted_microphone(tmp_path):
+    from dataset.sync.levels import audio_levels
+
+    _, raw, imp = _take(tmp_path, "F2", 1, 10.0, 3)
+    _, placed, report = align_take(raw, imp, AlignOptions())
+    assert -20 < report.audio_level_dbfs < -10 and report.audio_peak_dbfs < 0.5 and report.audio_active_fraction > 0.6
+    assert audio_levels(placed) == {k: getattr(report, k) for k in ("audio_level_dbfs", "audio_peak_dbfs",
+                                                                    "audio_active_fraction")}
+    zeros = audio_levels(np.zeros_like(placed))
+    assert zeros == {"audio_level_dbfs": -120.0, "audio_peak_dbfs": -120.0, "audio_active_fraction": 0.0}
+    json.dumps(zeros, allow_nan=False)  # finite: no -inf in a report
+    hiss = audio_levels(np.random.default_rng(0).normal(0, 12 / 32768, len(placed)).astype(np.float32))
+    assert -70 < hiss["audio_level_dbfs"] < -67 and hiss["audio_active_fraction"] == 0.0  # under the -60 dBFS floor
+    clicks = np.zeros_like(placed)
+    clicks[:: 44100 * 2] = 0.9  # a dead line's pops: loud samples, no loud frames
+    assert audio_levels(clicks)["audio_level_dbfs"] == -120.0 and audio_levels(clicks)["audio_peak_dbfs"] == -0.9
+
+
+def test_silent_audio_gives_no_offset_estimate_at_all():
+    t = np.arange(300) / 30.0
+    mouth = np.clip(np.sin(2 * np.pi * 1.3 * t), 0, None)
+    est = sync.estimate_offset(np.zeros(300 * 1470, np.float32), mouth, np.ones(300, bool), 0.012, 0.5)
+    assert (est.peak_r, est.z_score, est.confident) == (0.0, 0.0, False)  # not a rounding residue's correlation
