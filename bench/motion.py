@@ -178,10 +178,10 @@ def respread(preds: dict, takes: list, folds: list[list[str]], post: str | None)
     last = (post or "").split(",")[-1].strip()
     if not last.startswith("take spread "):
         return preds
-    target, by, out = float(last.split()[-1]), {t.take: t for t in takes}, {}
+    target, out = float(last.split()[-1]), {}
     for fold in folds:
         spread = truth_spread([t for t in takes if t.take not in fold]).astype(np.float64)
-        out.update({t: restore_spread(np.clip(preds[t], 0, 1), spread, target, by[t].valid) for t in fold})
+        out.update({t: restore_spread(np.clip(preds[t], 0, 1), spread, target) for t in fold})
     return out
 
 

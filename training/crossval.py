@@ -66,7 +66,7 @@ def held_predictions(cfg: TrainConfig, held: list[TakeArrays], checkpoint: Path)
     from .gain import restore_spread
 
     spread = saved["truth_std"].numpy().astype(np.float64)
-    return [restore_spread(np.clip(p, 0, 1), spread, cfg.motion, t.valid) for p, t in zip(preds, held)]
+    return [restore_spread(np.clip(p, 0, 1), spread, cfg.motion) for p in preds]  # every frame, as inference does
 
 
 def cross_validate(cfg: TrainConfig, takes: list[TakeArrays], folds: list[list[str]],

@@ -56,9 +56,9 @@ def load_model(model_dir: Path, rig: Rig) -> Model:
     from .inputs import inputs
 
     a = Animator.load(model_dir / "best.pt")
-    return Model(key, actor, a.rig, lambda takes: [a.finish(np.clip(p, 0, 1), t.valid) for p, t in zip(predict_takes(
+    return Model(key, actor, a.rig, lambda takes: [a.finish(np.clip(p, 0, 1)) for p in predict_takes(
         a.net, inputs(takes, a.kind, f"the shards scored by {model_dir.parent.name}/{model_dir.name}"), a.mean, a.std,
-        window=a.params.window_frames, future=a.future), takes)])
+        window=a.params.window_frames, future=a.future)])  # restored over every frame, as `a2f infer` does
 
 
 def _models(models: Path, manifest: dict) -> dict[str, list[Model]]:

@@ -135,6 +135,8 @@ def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
 
     k = len(audio) // SAMPLES_PER_FRAME
     values = animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
+    if animator.motion <= 0 or animator.truth_std is None:
+        return values  # bit for bit what streaming gives
     return (animator.finish(values / 100.0) * 100.0).astype(values.dtype)
 
 

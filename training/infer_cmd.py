@@ -54,6 +54,9 @@ def cmd_infer(args) -> int:
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None
     t0 = time.perf_counter()
+    if (live or args.stream) and animator.motion > 0:
+        print(f"streamed frames are the network's own: the spread restoration (motion {animator.motion:g}) needs "
+              "the whole take, so only offline inference applies it")
     if live:
         from .livelink_stream import cmd_livelink
 
@@ -71,9 +74,6 @@ def cmd_infer(args) -> int:
         values = np.concatenate([p for p in parts if len(p)]) if parts else np.zeros((0, animator.rig.width))
         print(f"streamed {len(values)} frames in {chunk_ms:.0f} ms chunks; lookahead {s.lookahead_frames} frames "
               f"({s.lookahead_frames / 30:.3f} s); compute {1000 * float(np.mean(s.compute_s)):.3f} ms per frame")
-        if animator.motion > 0:
-            print(f"streamed frames are the network's own: the spread restoration (motion {animator.motion:g}) needs "
-                  "the whole take, so only offline inference applies it")
     else:
         values = infer_offline(animator, audio)
         dt = time.perf_counter() - t0

@@ -120,7 +120,7 @@ def _pretrain_one(params: dict[str, Any], s: dict[str, Any], model: str, takes: 
 
     kind, hidden = network(model)
     cfg = replace(config(kind, hidden, profile(params)), epochs=s["epochs"], patience=s["epochs"], ensemble=1,
-                  refit=False, output_gain="none", tempo=None, seed=s["seed"])
+                  refit=False, output_gain="none", tempo=None, motion=0.0, seed=s["seed"])
     work = ctx.root / ".a2f" / "resume" / "pretrain" / model  # survives a kill; the out folder does not
     key = json.dumps({"spec": s, "features": asdict(p), "config": settings_key(asdict(cfg))}, sort_keys=True)
     claim(work, key, ctx.log.info)

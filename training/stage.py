@@ -100,6 +100,8 @@ def _fit_network(cfg: TrainConfig, train_takes: list[TakeArrays], val_takes: lis
     and last.pt."""
     if cfg.output_gain not in ("none", "validation"):
         raise ValueError(f"params.yaml: output_gain: {cfg.output_gain!r} is not none or validation")
+    if cfg.output_gain == "validation" and cfg.motion > 0:
+        raise ValueError("params.yaml: output_gain: validation and motion both scale the output's motion; turn one off")
     if not (cfg.refit and val_takes) and cfg.ensemble <= 1:
         work.mkdir(parents=True, exist_ok=True)
         summary = train(cfg, train_takes, val_takes, work, progress=progress, log=log, meta=meta, start=start)

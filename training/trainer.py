@@ -16,6 +16,8 @@ from dataset.features.lpc import SUBFRAMES
 from dataset.features.mfcc import FeatureParams
 from dataset.shards.loader import ContiguousRuns, FrameWindows, TakeArrays, run_starts
 
+from dag.errors import InputError, show
+
 from . import checkpoint as ckpt
 from . import tempo
 from .inputs import inputs, reach, source, window
@@ -88,11 +90,15 @@ def config(kind: str, hidden: int | None, settings: dict) -> TrainConfig:
 MAX_MOTION = 2.0  # a spread target above twice the actor's own is no restoration
 
 
+class MotionError(InputError):
+    """A `motion` setting that is not a number in [0, MAX_MOTION]."""
+
+
 def motion_target(value: Any) -> float:
-    """The `motion` setting as a float in [0, MAX_MOTION]; ValueError in one line otherwise."""
+    """The `motion` setting as a float in [0, MAX_MOTION]; MotionError in one line naming params.yaml otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_MOTION:
-        raise ValueError(f"motion: {value!r} is not a number from 0 (off) to {MAX_MOTION:g} (the spread a take's "
-                         "prediction is restored to, as a fraction of the training takes')")
+        raise MotionError(f"params.yaml: train motion: {show(value)} is not a number from 0 (off) to {MAX_MOTION:g} "
+                          "(the spread a take's prediction is restored to, as a fraction of the training takes')")
     return float(value)
 
 

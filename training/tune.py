@@ -18,6 +18,7 @@ from .start import checkpoint_for, missing_stage, provenance
 from .tune_table import trials_csv
 
 BEST = "best.json"
+SCORING = ("motion",)  # the actor's own settings (never searched) that change what the folds score
 TUNE_VERSION = 1
 DEFAULTS = {"trials": 0, "folds": 4, "seed": 0, "model": None, "space": {}, "batch": 2,
             "pruner": {"startup_trials": 2, "warmup_epochs": 3}}
@@ -216,7 +217,8 @@ def run(params: dict[str, Any], ctx) -> None:
         start = checkpoint_for(pretrained, kind, hidden)
         if start is not None:
             ctx.log.info("%s: every fold starts from the pretrained %s_%d", actor, kind, hidden)
-        best, results = how(takes, folds, profile(params), kind, hidden, opts, fixed, ctx.log.info, _mouth(manifest, view),
+        scored = {k: v for k, v in explicit(params, actor).items() if k in SCORING}  # what the folds score, as shipped
+        best, results = how(takes, folds, {**profile(params), **scored}, kind, hidden, opts, fixed, ctx.log.info, _mouth(manifest, view),
                             dict(manifest["features"]), start)  # the features' layout: tempo copies scale its deltas
     elif opts["trials"]:
         ctx.log.info("%s: nothing to search (%d non-test take(s); space %s)", actor, len(takes),

@@ -80,7 +80,7 @@ train:
     # actor's network of that kind and size starts from it (bench/pretrain.py); none without `models`;
     # motion: each held-out or inferred take's predicted motion is scaled, per channel around its own mean, up to
     # this fraction of the training takes' spread (0: off; offline only, not --stream); on FG's folds 0.7 raised the
-    # std ratio 0.43 -> 0.59 and the gain 6.5 -> 7.0 % below the mean pose (bench/motion.py);
+    # std ratio 0.43 -> 0.61 and the gain 6.5 -> 6.7 % below the mean pose (bench/motion.py);
     demo: {epochs: 15, lr: 0.001, batch_runs: 4, run_length: 25, w2: 0.0, w_vel: 1.0, patience: 4, seed: 0, threads: 1,
            window: 16, dropout: 0.3, input_noise: 0.3, active_std: 0.005, output_init: mean, refit: true, ensemble: 2,
            tune: {trials: 2, folds: 2}, hmm: {states: 12, components: 8, audio_features: 13},

@@ -75,9 +75,10 @@ def attach_solver(root: Path, take: Path, export: Path, clock: str = "video", of
 
 
 def _fps(given: float | None, report: ImportReport, export: Path, session: Session) -> float:
-    """The frame rate session.json records: add-take's (take_fps: a timestamped export's estimate, refusing an --fps
-    more than FPS_TOLERANCE from it; a matrix export's --fps), else the session's own."""
-    if given or report.fps_estimate:
+    """The frame rate session.json records: with --fps, add-take's (take_fps: a timestamped export's estimate,
+    refusing an --fps more than FPS_TOLERANCE from it; a matrix export's --fps); without, the session's own (a
+    captured take's camera rate, which its preview reads)."""
+    if given:
         return take_fps(given, report, export)
     return float(session.fps)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dag.errors import InputError
 from tests.training.conftest import write_tiny_shards
 from training.gain import restore_spread, spread
 from training.trainer import motion_target
@@ -52,7 +53,7 @@ def test_statistics_come_from_the_frames_given():
 
 @pytest.mark.parametrize("bad", [-0.1, 2.5, "0.7", True, None])
 def test_motion_setting_out_of_range_is_one_line(bad):
-    with pytest.raises(ValueError, match=r"^motion: .* is not a number from 0 \(off\) to 2") as e:
+    with pytest.raises(InputError, match=r"^params.yaml: train motion: .* is not a number from 0 \(off\) to 2") as e:
         motion_target(bad)
     assert "\n" not in str(e.value)
 
@@ -76,7 +77,7 @@ def test_evaluate_scores_the_restored_prediction_and_the_checkpoint_records_the_
     test = load_takes(shards, ["F1"], "test")
     raw = load_model(tmp_path / "off" / "F" / "bilstm_attn_8", on.rig).predict(test)[0]
     got = load_model(tmp_path / "on" / "F" / "bilstm_attn_8", on.rig).predict(test)[0]
-    assert got == pytest.approx(restore_spread(raw, on.truth_std, 0.7, test[0].valid), abs=1e-6)  # same weights, restored
+    assert got == pytest.approx(restore_spread(raw, on.truth_std, 0.7), abs=1e-6)  # same weights, restored
     assert evaluate(shards, tmp_path / "on")[0]["models"]["bilstm_attn_8"] != evaluate(shards, tmp_path / "off")[0]["models"]["bilstm_attn_8"]
 
 
@@ -95,7 +96,32 @@ def test_folds_score_what_ships_after_the_restoration(tmp_path):
     by = {t.take: t for t in takes}
     for fold, score in zip(folds, moved["folds"]):
         spread_ = truth_spread([t for t in takes if t.take not in fold])
-        want = [restore_spread(np.clip(raw[t], 0, 1), spread_, 0.7, by[t].valid) for t in fold]
+        want = [restore_spread(np.clip(raw[t], 0, 1), spread_, 0.7) for t in fold]
         assert [restored[t] for t in fold] == [pytest.approx(w, abs=1e-6) for w in want]
         assert score["rmse"] == pytest.approx(rmse(want, [by[t] for t in fold]), abs=1e-6)
     assert moved["folds"] != plain["folds"]
+
+
+def test_offline_inference_restores_the_whole_recording_and_streaming_says_it_does_not(tmp_path):
+    import soundfile as sf
+
+    from capture.sim.speech import Espeak, Voice
+    from tests.conftest import a2f
+    from training.infer import Animator, Streamer, infer_offline, load_audio_44k
+
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",))
+    (tmp_path / "params.yaml").write_text("train: {profile: p, profiles: {p: {motion: 0.7, window: 16}}}\n")
+    a2f(tmp_path, "train", "--shards", str(shards), "--out", str(tmp_path / "m"), "--model", "bilstm_attn", "--hidden", "8",
+        "--subsets", "F1", "--epochs", "1", "--threads", "1", "--max-runs", "4", check=True, timeout=300)
+    utt = Espeak().synth("Then rests by the river bank.", Voice())
+    sf.write(tmp_path / "s.wav", utt.audio, utt.rate, subtype="PCM_16")
+    animator = Animator.load(tmp_path / "m" / "best.pt")
+    audio = load_audio_44k(tmp_path / "s.wav")
+    s = Streamer(animator)
+    streamed = np.concatenate([p for p in (s.push(audio, final=True),) if len(p)])
+    offline = infer_offline(animator, audio)
+    assert animator.motion == 0.7
+    assert offline / 100 == pytest.approx(restore_spread(streamed / 100, animator.truth_std, 0.7), abs=1e-5)
+    out = a2f(tmp_path, "infer", str(tmp_path / "s.wav"), "--checkpoint", str(tmp_path / "m" / "best.pt"), "--stream",
+              "-o", str(tmp_path / "a.csv"), check=True, timeout=300)
+    assert "only offline inference applies it" in out.stdout

@@ -214,13 +214,14 @@ def test_fps_far_from_a_timestamped_exports_rate_is_refused_naming_both(live, fi
 
 
 @pytest.mark.parametrize("within", [None, 1.015, 0.985])
-def test_a_timestamped_export_records_its_timestamps_rate(live, fixture_take, tmp_path, within):
+def test_a_timestamped_export_with_fps_records_its_timestamps_rate(live, fixture_take, tmp_path, within):
     ws, take = live
     export, estimate = _half_rate(fixture_take, tmp_path)
     extra = () if within is None else ("--fps", f"{estimate * within:.3f}")
     proc = a2f(ws, "attach-solver", str(take), str(export), "--clock", "capture", *extra)
     assert proc.returncode == 0, proc.stderr
-    assert estimate != 30 and json.loads((take / "session.json").read_text())["fps"] == estimate
+    stored = json.loads((take / "session.json").read_text())["fps"]
+    assert estimate != 30 and stored == (30.0 if within is None else estimate)  # no --fps: the take's own rate
 
 
 @pytest.mark.parametrize("fps, stored", [("25", 25.0), (None, 30.0)])  # 30: the take's own
