@@ -49,7 +49,7 @@ VARIANTS = {  # name: (features params, what the networks read: "mfcc", "mfcc+lp
     "mfcc 13 + formants + pitch + intensity": ({}, "mfcc+formants"),
     "mfcc 13 + speech embedding": ({}, "mfcc+embed"),
     "speech embedding alone": ({}, "embed"),
-    "mixed: ours on mfcc 13 and ours on the speech embedding, 2 seeds each": ({}, "mfcc", MIXED),
+    "mixed: ours on mfcc 13 and ours on the speech embedding / 2 seeds each": ({}, "mfcc", MIXED),
     "lpc alone": ({}, "lpc"),
     "mixed: ours on mfcc 13 and ours on lpc": ({}, "mfcc", (("bilstm_attn", 0, {}), ("bilstm_attn", 0, {}, "lpc"))),
     "mixed: ours on mfcc 13 and ours on the speech embedding": ({}, "mfcc", MIXED[::2]),

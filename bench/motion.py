@@ -308,7 +308,7 @@ def plot(rows: dict, path: Path) -> None:
 
     from dag.escape import plot_text
 
-    fig, ax = plt.subplots(figsize=(10, 4.6))
+    fig, ax = plt.subplots(figsize=(12, max(4.6, 0.16 * len(rows) + 1.0)))  # tall enough for the legend's lines
     for i, (name, r) in enumerate(rows.items(), 1):
         ax.scatter(r["std_ratio"], 100 * r["gain"], color="tab:blue" if r["model"] == "bilstm_attn" else "tab:orange",
                    label=plot_text(f"{i}: {name} (r {r['r']:.2f})"))
@@ -317,8 +317,7 @@ def plot(rows: dict, path: Path) -> None:
     ax.set_ylabel("cross-validated gain below the mean pose (%)")
     ax.set_title("FACEGOOD folds of non-test takes: RMSE against motion")
     ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=7, frameon=False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
 
 
 def fold_cli(doc: str, variants: dict, without: bool = False) -> tuple[argparse.Namespace, list[str]]:
