@@ -125,3 +125,24 @@ def test_offline_inference_restores_the_whole_recording_and_streaming_says_it_do
     out = a2f(tmp_path, "infer", str(tmp_path / "s.wav"), "--checkpoint", str(tmp_path / "m" / "best.pt"), "--stream",
               "-o", str(tmp_path / "a.csv"), check=True, timeout=300)
     assert "only offline inference applies it" in out.stdout
+
+
+def test_an_onnx_export_carries_the_restoration_it_leaves_out(tmp_path):
+    import json
+
+    import onnx
+
+    from tests.conftest import a2f
+    from training.export import export
+
+    shards = write_tiny_shards(tmp_path / "shards", subsets=("F1",))
+    for name, motion in (("on", 0.7), ("off", 0.0)):
+        ws = tmp_path / name
+        ws.mkdir()
+        (ws / "params.yaml").write_text(f"train: {{profile: p, profiles: {{p: {{motion: {motion}, window: 16}}}}}}\n")
+        a2f(ws, "train", "--shards", str(shards), "--out", str(ws / "m"), "--model", "bilstm_attn", "--hidden", "8",
+            "--subsets", "F1", "--epochs", "1", "--threads", "1", "--max-runs", "4", check=True, timeout=300)
+        export(ws / "m" / "best.pt", ws / "m.onnx")
+    meta = {name: {p.key: p.value for p in onnx.load(str(tmp_path / name / "m.onnx")).metadata_props} for name in ("on", "off")}
+    carried = json.loads(meta["on"]["a2f.motion"])
+    assert carried["target"] == 0.7 and len(carried["truth_std"]) == 51 and "a2f.motion" not in meta["off"]
