@@ -8,6 +8,7 @@ the 76 mel frames (10 ms apart, 0.76 s) centred on the frame's start, where its 
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
@@ -26,20 +27,25 @@ def _models() -> Path:
     return where
 
 
-def _session(path: Path):
+@functools.cache
+def _sessions():
+    """The mel-spectrogram and embedding models, loaded once per process."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1
-    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    models = _models()
+    return tuple(ort.InferenceSession(str(models / name), opts, providers=["CPUExecutionProvider"])
+                 for name in ("melspectrogram.onnx", "embedding_model.onnx"))
 
 
+@functools.cache
 def frames(wav: Path, n: int, fps: float = 30.0) -> np.ndarray:
-    """(n, 96) embeddings of a 16 kHz wav's video frames, zero audio beyond its ends."""
+    """(n, 96) embeddings of a 16 kHz wav's video frames, zero audio beyond its ends (computed once per process:
+    a mixed variant's networks read the same takes)."""
     from scipy.io import wavfile
 
-    models = _models()
-    mel, emb = _session(models / "melspectrogram.onnx"), _session(models / "embedding_model.onnx")
+    mel, emb = _sessions()
     sr, y = wavfile.read(wav)
     if sr != 16000:
         raise SystemExit(f"{wav}: the speech embedding reads 16 kHz audio, not {sr} Hz")

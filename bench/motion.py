@@ -156,11 +156,10 @@ def spread_gains(preds, truths, masks, mean):
     """Per channel, truth std over prediction std around the mean pose, in [1, MAX_GAIN]: the face moves as much."""
     import numpy as np
 
-    from training.gain import MAX_GAIN
+    from training.gain import MAX_GAIN, spread
 
     p, t, m = (np.concatenate(a).astype(np.float64) for a in (preds, truths, masks))
-    n = np.maximum(m.sum(axis=0), 1)
-    sd = [np.sqrt(np.maximum((np.where(m, x, 0) ** 2).sum(0) / n - (np.where(m, x, 0).sum(0) / n) ** 2, 0)) for x in (p, t)]
+    sd = [spread(x, m) for x in (p, t)]
     with np.errstate(divide="ignore", invalid="ignore"):
         g = np.where(sd[0] > 1e-6, sd[1] / np.maximum(sd[0], 1e-12), 1.0)
     return np.clip(g, 1.0, MAX_GAIN)

@@ -44,7 +44,7 @@ def _label(path: Path, animator: Animator) -> None:
     meta = {"a2f.rig": animator.rig.name, "a2f.channels": json.dumps(list(animator.rig.channels)),
             "a2f.features": json.dumps({"window_frames": animator.params.window_frames, "dim": int(animator.mean.shape[0]),
                                         "input": source(animator.kind).column, **future})}
-    if animator.motion > 0 and animator.truth_std is not None:  # what `a2f infer` does to a whole take's output
+    if animator.restores:  # what `a2f infer` does to a whole take's output
         meta["a2f.motion"] = json.dumps({"target": animator.motion, "truth_std": [round(float(v), 6) for v in animator.truth_std],
                                          "rule": "per channel over a whole take: mean + clip(target * truth_std / std, 1, 4)"
                                                  " * (y - mean), then clip to 0-1 (y on the 0-1 scale)"})

@@ -57,15 +57,19 @@ class Animator:
     truth_std: np.ndarray | None = None  # the training truth's spread per channel (0-1), None in older checkpoints
     motion: float = 0.0  # the `motion` setting: a whole take's prediction is restored to this times truth_std
 
-    def finish(self, values: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
+    @property
+    def restores(self) -> bool:
+        """Whether the network was trained with the spread restoration (`motion` on, and its spread recorded)."""
+        return self.motion > 0 and self.truth_std is not None
+
+    def finish(self, values: np.ndarray) -> np.ndarray:
         """A whole take's (frames, channels) prediction on the 0-1 scale after the spread restoration that the
-        network was trained with (`motion`, training/gain.py); unchanged when it has none. `frames`: the rows its
-        statistics are taken over (default: all)."""
-        if self.motion <= 0 or self.truth_std is None:
+        network was trained with (`motion`, training/gain.py); unchanged when it has none."""
+        if not self.restores:
             return values
         from .gain import restore_spread
 
-        return restore_spread(values, self.truth_std, self.motion, frames)
+        return restore_spread(values, self.truth_std, self.motion)
 
     def run(self, x: torch.Tensor) -> torch.Tensor:
         """The network on normalised windows, in this animator's precision, as float32 on the 0-1 scale."""
@@ -135,7 +139,7 @@ def infer_offline(animator: Animator, audio: np.ndarray) -> np.ndarray:
 
     k = len(audio) // SAMPLES_PER_FRAME
     values = animator.frames_from_features(from_audio(animator.kind, audio, k, animator.params))
-    if animator.motion <= 0 or animator.truth_std is None:
+    if not animator.restores:
         return values  # bit for bit what streaming gives
     return (animator.finish(values / 100.0) * 100.0).astype(values.dtype)
 

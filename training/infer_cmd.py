@@ -54,7 +54,7 @@ def cmd_infer(args) -> int:
     except (CheckpointError, AudioError) as exc:
         raise UserError(str(exc), code=2) from None
     t0 = time.perf_counter()
-    if (live or args.stream) and animator.motion > 0:
+    if (live or args.stream) and animator.restores:
         print(f"streamed frames are the network's own: the spread restoration (motion {animator.motion:g}) needs "
               "the whole take, so only offline inference applies it")
     if live:
